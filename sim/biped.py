@@ -232,6 +232,16 @@ def relabel(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return qn, RELABEL_MATRIX @ v
 
 
+def relabel_torque(tau: np.ndarray) -> np.ndarray:
+    """Joint torques of the old labelling in the relabelled coordinates (at a take-off).
+
+    The physical knee and hip torques are kept, expressed in the new coordinates
+    (power-consistent: tau' = R^-T tau = R^T tau, as R is orthogonal and R = R^-1); the
+    lifted foot's ankle torque acts on nothing any more and is dropped.
+    """
+    return RELABEL_MATRIX.T @ np.concatenate(([0.0], np.asarray(tau, dtype=float)[1:]))
+
+
 # --------------------------------------------------------------------------- URDF
 
 #: URDF link of each moving segment, in joint order (the joint's child link)

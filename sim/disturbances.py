@@ -8,7 +8,11 @@ wrapped `WalkingController` still exposes ``gait``, ``log``, ...).
 * `SensorNoise`: the controller sees ``q + n_q`` and ``v + n_v``, with independent
   zero-mean Gaussian samples drawn every control period from a seeded generator.
 * `ControlDelay`: the plant receives, at period n, the output the controller computed
-  at period ``n - k`` (the first output is held over the first k periods).
+  at period ``n - k`` (the first output is held over the first k periods). A torque
+  vector acts on physical actuators: one computed before a take-off (the plant then
+  relabels its coordinates, `wbc.sim.biped.relabel`) and applied after it is mapped
+  into the new coordinates by `relabel_torque`, as the plant does with the torque held
+  through a forced take-off.
 """
 
 from __future__ import annotations
@@ -22,7 +26,8 @@ import numpy as np
 
 from wbc import checks
 from wbc.exceptions import InvalidParameterError
-from wbc.sim.hybrid import ControlOutput, SimState
+from wbc.sim.biped import relabel_torque
+from wbc.sim.hybrid import ControlOutput, Mode, SimState
 
 __all__ = ["ControlDelay", "ControllerWrapper", "SensorNoise"]
 
@@ -99,6 +104,10 @@ class ControlDelay(ControllerWrapper):
     The controller is called every period on the current state; its output reaches
     the plant `periods` periods later. Over the first `periods` periods the plant
     gets the first output (the robot is taken to have been under that command).
+    Outputs computed in other joint coordinates than the plant's at application time
+    (a take-off or a re-contact happened in between) are mapped by `relabel_torque`
+    (module docstring); an output that requests the take-off is already in the new
+    ones.
 
     Args:
         controller: the controller to wrap.
@@ -113,7 +122,17 @@ class ControlDelay(ControllerWrapper):
         self._queue: deque = deque()
 
     def __call__(self, t: float, state: SimState) -> np.ndarray | ControlOutput:
-        self._queue.append(self.inner(t, state))
+        # Labellings so far, up to a constant: a touchdown adds a step and enters double
+        # support, a take-off leaves it, a re-contact returns to it without a step;
+        # take-offs and re-contacts relabel the coordinates (each way by relabel_torque).
+        double = state.mode is Mode.DOUBLE
+        labelling = state.step - int(double)
+        out = self.inner(t, state)
+        requests = isinstance(out, ControlOutput) and out.request_takeoff and double
+        self._queue.append((labelling + int(requests), out))
         if len(self._queue) > self.periods + 1:
             self._queue.popleft()
-        return self._queue[0]
+        labels, out = self._queue[0]
+        if (labelling - labels) % 2 == 0:  # relabelling twice restores the coordinates
+            return out
+        return ControlOutput(relabel_torque(out.tau if isinstance(out, ControlOutput) else out))

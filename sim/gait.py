@@ -115,7 +115,8 @@ def step_metrics(log: SimLog, slip: SlipParams | None = None) -> list[StepMetric
                 t_end=tb,
                 step_length=float(f_end[0] - foot[i0][0]),
                 step_time=tb - ta,
-                double_support_time=(to[0] - td[0].t) if td and to else 0.0,
+                # the last take-off: a re-contact (`SimConfig.recontact`) undoes earlier ones
+                double_support_time=(to[-1] - td[0].t) if td and to else 0.0,
                 z_min=float(np.min(com[window, 1] - ground)),
                 z_max=float(np.max(com[window, 1] - ground)),
                 vlo_z=float(rel_end[1]),

@@ -14,10 +14,16 @@ double support    closed chain, eq. (7)-(11)  take-off: requested by the control
                   (Gamma or KKT)              the stance (rear) normal force falls
                                               through 0 (`force_takeoff`) -> `relabel`,
                                               the front foot becomes the stance foot
+single support    (as above)                  re-contact: the lifted rear foot, still
+                                              unarmed and behind the stance foot,
+                                              reaches the ground -> impact eq. (5) ->
+                                              `relabel` back -> double support on the
+                                              same footholds (`recontact`)
 both              (terminal)                  FALL (CoM less than `fall_height` above
                                               the stance foot), FOOT_BELOW_GROUND
                                               (swing foot under the ground before it is
-                                              armed, or striking a terrain riser),
+                                              armed and not a re-contact, or striking
+                                              a terrain riser),
                                               KNEE_SINGULAR (q2 <= 0, q4 >= 0; in
                                               double support the front leg stretched),
                                               DIVERGED (a non-finite torque or state),
@@ -70,7 +76,7 @@ from scipy.optimize import brentq
 
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, ShapeError, SimulationError, UnknownNameError
-from wbc.sim.biped import DS_METHODS, NQ, RELABEL_MATRIX, XZ, Biped, PointForce, relabel
+from wbc.sim.biped import DS_METHODS, NQ, XZ, Biped, PointForce, relabel, relabel_torque
 
 __all__ = [
     "ControlOutput",
@@ -112,6 +118,7 @@ class EventKind(Enum):
 
     TOUCHDOWN = "touchdown"
     TAKEOFF = "takeoff"
+    RECONTACT = "recontact"  #: the lifted foot landed again: the take-off is undone
     UNILATERAL_VIOLATION = "unilateral_violation"  #: an episode of pulling contact force
     FRICTION_VIOLATION = "friction_violation"  #: an episode outside the friction cone
     END = "end"  #: the run ended; details["outcome"] says how
@@ -204,8 +211,16 @@ class SimConfig:
         clearance: height the swing foot must clear before touchdown is armed.
         fall_height: FALL when the CoM is less than this above the stance foot.
         ground_tolerance: depth the unarmed swing foot may reach under the ground
-            before FOOT_BELOW_GROUND, the tolerance of initial-state checks, and the
-            height jump of the touchdown guard that marks a terrain riser strike.
+            before a re-contact or FOOT_BELOW_GROUND, the tolerance of initial-state
+            checks, and the height jump of the touchdown guard that marks a terrain
+            riser strike.
+        recontact: a lifted foot that comes back to the ground before it is armed,
+            behind the stance foot, lands again (inelastic impact, eq. (5)) and the
+            robot is back in double support on the same two footholds: physically a
+            foot that has just let go (e.g. a forced take-off under a delayed or noisy
+            command) and is pushed down again stays on the ground. False: such a
+            foot ends the run with FOOT_BELOW_GROUND. A foot in front of the stance
+            foot that hits the ground unarmed always ends it (a stumble).
         terminal_guards: False disables FALL, FOOT_BELOW_GROUND and KNEE_SINGULAR
             (for studies of the unforced flow); DIVERGED always stays on.
         event_time_tol: time tolerance of event location.
@@ -228,6 +243,7 @@ class SimConfig:
     clearance: float = 0.01
     fall_height: float = 0.4
     ground_tolerance: float = 1e-6
+    recontact: bool = True
     terminal_guards: bool = True
     event_time_tol: float = 1e-10
     record: str | int = "all"
@@ -248,7 +264,13 @@ class SimConfig:
         checks.finite("fall_height", self.fall_height)
         checks.positive("ground_tolerance", self.ground_tolerance, "[m]")
         checks.in_range("event_time_tol", self.event_time_tol, 0.0, self.control_period)
-        for name in ("strict_unilateral", "strict_friction", "force_takeoff", "terminal_guards"):
+        for name in (
+            "strict_unilateral",
+            "strict_friction",
+            "force_takeoff",
+            "recontact",
+            "terminal_guards",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidParameterError(f"{name} must be a bool, got {getattr(self, name)!r}")
         if self.record not in ("all", "none") and not _is_count(self.record):
@@ -803,11 +825,10 @@ class HybridSimulator:
         self._set_x(np.concatenate(relabel(self._q, self._v)))
         if reason != "requested":
             # The torque held over the rest of this period was computed for double
-            # support in the old coordinates: keep the physical knee and hip torques,
-            # expressed in the new ones (power-consistent: tau' = R^-T tau = R^T tau,
-            # as R = R^-1); the lifted foot's ankle torque acts on nothing any more.
-            # (A requested take-off comes with torques already in the new coordinates.)
-            self._tau = RELABEL_MATRIX.T @ np.concatenate(([0.0], self._tau[1:]))
+            # support in the old coordinates: keep the physical joint torques
+            # (`relabel_torque`). A requested take-off comes with torques already in
+            # the new coordinates.
+            self._tau = relabel_torque(self._tau)
         old = self._stance
         self._stance, self._front = self._front, None
         self._mode, self._armed = Mode.SINGLE, False
@@ -843,6 +864,42 @@ class HybridSimulator:
             kinetic_after=b._kinetic(self._q, self._v),
             guard_residual=residual,
             step=self._step,
+        )
+
+    def _behind_stance(self) -> bool:
+        """Whether the swing foot is behind (x below) the stance foot."""
+        return float(self.biped._point_xz(self.biped._sw, self._q)[0]) < 0.0
+
+    def _recontact(self, residual: float) -> None:
+        """The lifted rear foot lands again: impact eq. (5) on it, then the take-off is
+        undone (`relabel` back, it is the stance foot again); `step` is unchanged."""
+        b = self.biped
+        self._close_episodes()
+        self._g = None
+        foot = self._stance + b._point_xz(b._sw, self._q)
+        foot_v = b._point_jacobian(b._sw, self._q) @ self._v
+        ke = b._kinetic(self._q, self._v)
+        rear = np.array([foot[0], self.terrain.height(foot[0])])
+        self._set_front(rear.copy())
+        b._front_leg_ik(self._q, self._fx, self._fz)  # moves the foot by ~residual
+        v_plus, impulse, delta_e = b._impact(self._q, self._v)
+        self._set_x(np.concatenate(relabel(self._q, v_plus)))
+        self._tau = relabel_torque(self._tau)  # the held torque, as at a forced take-off
+        front = self._stance
+        self._stance = rear
+        rear.setflags(write=False)
+        self._set_front(front.copy())
+        self._mode = Mode.DOUBLE
+        self._complete(self._q, self._v)
+        self._event(
+            EventKind.RECONTACT,
+            foot=rear.tolist(),
+            foot_velocity=foot_v.tolist(),
+            impulse=impulse.tolist(),
+            energy_loss=-delta_e,
+            kinetic_before=ke,
+            kinetic_after=b._kinetic(self._q, self._v),
+            guard_residual=residual,
         )
 
     def _settle(self) -> None:
@@ -1136,6 +1193,9 @@ class HybridSimulator:
                 )
                 return
             self._touchdown(residual)
+            self._settle()
+        elif i == _G_BELOW and self.config.recontact and self._behind_stance():
+            self._recontact(residual)
             self._settle()
         elif i == _G_TAKEOFF:
             self._contact_forces()

@@ -381,6 +381,7 @@ class WalkingController:
         self.log = ControllerLog(max_len=log_length)
         self._mode: Mode | None = None
         self._leg = 0  # physical id of the stance leg (flips at every take-off)
+        self._step: int | None = None  # the plant's touchdown count at the last tick
         self.solver = None
         self.set_params(p)
         self._plan_initial_swing()
@@ -529,6 +530,9 @@ class WalkingController:
         stands on its rear foot.
         """
         t0 = time.perf_counter()
+        if s.mode is Mode.DOUBLE and self._mode is Mode.SINGLE and s.step == self._step:
+            self._leg = 1 - self._leg  # a re-contact undid the take-off (same footholds)
+        self._step = s.step
         feet = self.virtual_feet(s)
         takeoff = s.mode is Mode.DOUBLE and self._length(s.q, feet[0]) >= self.slip.l0
         if s.mode is Mode.DOUBLE and not takeoff:

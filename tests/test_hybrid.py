@@ -234,6 +234,56 @@ def test_forced_takeoff_keeps_the_physical_joint_torques():
     assert sim._tau @ sim.state.v == pytest.approx(held @ v_old, rel=1e-12, abs=1e-9)
 
 
+class PushDownAfterTakeoff:
+    """Tipping torque until the plant forces the take-off, then a torque that pushes the
+    lifted (rear) foot back into the ground with 50 N."""
+
+    def __init__(self, q0: np.ndarray) -> None:
+        self.tau = static_torque(q0, [0.0, MG - 3.0])
+
+    def __call__(self, t, s):
+        if s.mode is Mode.SINGLE:
+            return BIPED.gravity_torque(s.q) + B.swing_foot_jacobian(s.q).T @ [0.0, -50.0]
+        return self.tau
+
+
+@pytest.mark.parametrize("recontact", [True, False])
+def test_a_lifted_foot_pushed_down_lands_again(recontact):
+    """Re-contact: impact eq. (5) on the lifted foot, the take-off undone (same footholds,
+    same coordinates up to the impact), no new step; off, the run ends."""
+    q = ds_state(0.6)  # the front foot 0.17 m ahead of the rear (base) foot
+    v = BIPED.closed_chain(q, ZERO)[0] @ np.array([0.0, 0.0, -2.0])
+    rear, front = np.zeros(2), B.swing_foot(q)
+    sim = HybridSimulator(BIPED, config=SimConfig(recontact=recontact))
+    sim.reset(SimState(q=q, v=v, mode=Mode.DOUBLE))
+    control = PushDownAfterTakeoff(q)
+    events = []
+    while (
+        sim.outcome is None
+        and sim.state.t < 0.08
+        and not any(e.kind is EventKind.RECONTACT for e in events)
+    ):
+        events += sim.step(control(sim.state.t, sim.state))
+    kinds = [e.kind for e in events if e.kind is not EventKind.FRICTION_VIOLATION]
+    assert kinds[0] is EventKind.TAKEOFF
+    if not recontact:
+        assert sim.outcome is Outcome.FOOT_BELOW_GROUND
+        return
+    assert sim.outcome is None and kinds[-1] is EventKind.RECONTACT
+    (rc,) = [e for e in events if e.kind is EventKind.RECONTACT]
+    s = sim.state
+    assert s.mode is Mode.DOUBLE and s.step == 0
+    np.testing.assert_allclose(s.stance_foot, rear, atol=2e-6)
+    np.testing.assert_allclose(s.front_foot, front, atol=1e-12)
+    np.testing.assert_allclose(B.swing_foot(s.q), front - s.stance_foot, atol=1e-12)
+    np.testing.assert_allclose(B.swing_foot_jacobian(s.q) @ s.v, 0.0, atol=1e-12)
+    assert rc.details["foot_velocity"][1] < 0.0  # it was moving down
+    assert 0.0 <= rc.details["energy_loss"] < 1.0
+    ke0, ke1 = rc.details["kinetic_before"], rc.details["kinetic_after"]
+    assert ke1 < ke0  # loss = eq. (6) at the foot put back on the ground (moved <= 1 um)
+    assert ke0 - ke1 == pytest.approx(rc.details["energy_loss"], abs=1e-6 * ke0)
+
+
 def test_forced_takeoff_when_the_rear_foot_would_pull():
     front = B.swing_foot(ds_state())
     log = tipping()
@@ -269,7 +319,7 @@ def test_touchdown_is_armed_only_after_clearance():
     """A foot starting on the ground and lifted less than `clearance` cannot touch down."""
     q = ds_state()
 
-    def lift(height):
+    def lift(height, config=None):
         ctl = HoldPD(q, kp=3000.0, kd=150.0)
 
         def controller(t, s):
@@ -277,9 +327,15 @@ def test_touchdown_is_armed_only_after_clearance():
             q_ref = BIPED.front_leg_ik(q, B.swing_foot(q) + np.array([0.0, z]))
             return ctl.torque(s.q, s.v, q_ref)
 
-        return run(controller, SimState(q=q, v=ZERO), 0.3)
+        return run(controller, SimState(q=q, v=ZERO), 0.3, config)
 
-    low = lift(0.005)  # 5 mm < clearance 1 cm: coming down again is a penetration
+    # 5 mm < clearance 1 cm: the foot (behind the stance foot) coming down again is a
+    # re-contact, not a touchdown; without re-contacts, a penetration
+    low = lift(0.005)
+    assert not low.events_of(EventKind.TOUCHDOWN)
+    rc = low.events_of(EventKind.RECONTACT)
+    assert rc and rc[0].t > 0.15 and low.step[-1] == 0
+    low = lift(0.005, SimConfig(recontact=False))
     assert low.outcome is Outcome.FOOT_BELOW_GROUND and not low.events_of(EventKind.TOUCHDOWN)
     assert low.t[-1] > 0.15
     high = lift(0.03)
@@ -366,10 +422,11 @@ def test_knee_singular_guard():
 
 
 def test_foot_below_ground_and_riser():
-    # the unarmed swing foot (on the ground at the start) is pushed into it
+    # the unarmed swing foot (on the ground at the start) is pushed into it; as it is
+    # behind the stance foot, that is a re-contact unless they are switched off
     q = ds_state()
     push = static_torque(q, [0.0, 0.0]) + B.swing_foot_jacobian(q).T @ [0.0, -50.0]
-    log = run(lambda t, s: push, SimState(q=q, v=ZERO), 0.1)
+    log = run(lambda t, s: push, SimState(q=q, v=ZERO), 0.1, SimConfig(recontact=False))
     assert log.outcome is Outcome.FOOT_BELOW_GROUND
     assert B.swing_foot(log.q[-1])[1] == pytest.approx(-1e-6, abs=1e-10)
     # a step 10 cm high just before the landing point: the descending foot hits its riser

@@ -108,6 +108,49 @@ def test_control_delay_shifts_by_exactly_k_periods(k):
     assert [s.t for s in inner.seen] == [1e-4 * i for i in range(12)]  # called on time
 
 
+def test_control_delay_maps_torques_across_a_takeoff_and_a_recontact():
+    """A delayed torque acts on the physical joints: computed before a take-off and
+    applied after it, it is expressed in the relabelled coordinates (`relabel_torque`);
+    one computed with the take-off request already is; after a take-off and a re-contact
+    (two relabellings) the coordinates are the old ones again."""
+    from wbc.sim.biped import relabel_torque
+    from wbc.sim.hybrid import Mode
+
+    # (mode, step) per call: double support, take-off, re-contact, take-off again
+    modes = [Mode.DOUBLE] * 3 + [Mode.SINGLE] * 2 + [Mode.DOUBLE] * 2 + [Mode.SINGLE] * 3
+    requests = {2, 6}  # the controller asks for the take-off on these calls
+
+    def inner(t, s):
+        i = round(t / 1e-4)
+        return ControlOutput(tau=np.arange(5.0) + 10 * i, request_takeoff=i in requests)
+
+    delayed = ControlDelay(inner, 2)
+    applied = [
+        delayed(1e-4 * i, SimState(q=np.zeros(5), v=np.zeros(5), t=1e-4 * i, mode=m, step=1))
+        for i, m in enumerate(modes)
+    ]
+    raw = [np.arange(5.0) + 10 * i for i in range(len(modes))]
+    expected = {
+        3: relabel_torque(raw[1]),  # computed in double support, applied after take-off
+        4: raw[2],  # computed with the request: already in the new coordinates
+        5: relabel_torque(raw[3]),  # single support -> re-contact
+        6: relabel_torque(raw[4]),
+        7: relabel_torque(raw[5]),  # double support -> the second take-off
+        8: raw[6],  # the request again
+        9: raw[7],
+    }
+    for i, tau in expected.items():
+        np.testing.assert_allclose(np.asarray(applied[i].tau), tau, err_msg=f"call {i}")
+    np.testing.assert_allclose(applied[2].tau, raw[0])  # no relabelling in between
+    # a take-off and a re-contact in between: the coordinates are the same again
+    twice = ControlDelay(inner, 3)
+    out = [
+        twice(1e-4 * i, SimState(q=np.zeros(5), v=np.zeros(5), t=1e-4 * i, mode=m, step=1))
+        for i, m in enumerate([Mode.DOUBLE, Mode.DOUBLE, Mode.SINGLE, Mode.DOUBLE, Mode.DOUBLE])
+    ]
+    np.testing.assert_allclose(out[4].tau, raw[1])
+
+
 @pytest.mark.parametrize(
     "make",
     [

@@ -392,7 +392,7 @@ class LiveSession:
         if len(self.sim.log) > LOG_ROWS:
             self._trim_logs()
         for e in events:
-            if e.kind is EventKind.TAKEOFF:
+            if e.kind in (EventKind.TAKEOFF, EventKind.RECONTACT):
                 self.leg = 1 - self.leg
             elif e.kind is EventKind.TOUCHDOWN and self._solver_pending():
                 self._switch_solver()

@@ -89,7 +89,8 @@ class StudyPlan:
         delays: control delays [periods].
         terrain: ground heights after the edge [m] (< 0 a step down).
         ground_tolerance: the plant's `SimConfig.ground_tolerance` [m] (None: its
-            default, 1 um: a lifted foot that dips 1 um at take-off ends the run).
+            default, 1 um: a lifted rear foot that dips 1 um lands again, a
+            re-contact; an unarmed foot in front of the stance foot ends the run).
     """
 
     steps: int = 30
@@ -278,6 +279,7 @@ def run_case(case: Case, gait: SlipGait) -> dict[str, Any]:
         "fixed_point": converged_fixed_point(r.steps),
         "touchdowns": [(e.t, e.details["foot"][0]) for e in r.log.events_of(EventKind.TOUCHDOWN)],
         "takeoffs": [e.t for e in r.log.events_of(EventKind.TAKEOFF)],
+        "recontacts": len(r.log.events_of(EventKind.RECONTACT)),
         "steps": [{k: getattr(s, k) for k in _STEP_KEYS} for s in r.steps],
     }
 
@@ -662,10 +664,11 @@ def drift(record: dict[str, Any], window: int = 50) -> dict[str, Any]:
 def _run_text(e: dict[str, Any]) -> str:
     """``touchdowns/required``, then the outcome of a failed run or the fixed-point shift."""
     cell = f"{min(e['steps_completed'], e['required'])}/{e['required']}"
+    rc = f", {e['recontacts']} re-contacts" if e.get("recontacts") else ""
     if not walked(e, e["required"]):
-        return f"{cell} {e['outcome']}"
+        return f"{cell} {e['outcome']}{rc}"
     s = e.get("shift")
-    return cell + (f", {s['z'] * 1e3:+.1f} mm, {s['theta'] * 1e3:+.1f} mrad" if s else "")
+    return cell + (f", {s['z'] * 1e3:+.1f} mm, {s['theta'] * 1e3:+.1f} mrad" if s else "") + rc
 
 
 def _push_text(e: dict[str, Any]) -> str:
@@ -725,7 +728,8 @@ def markdown(study: Study) -> str:
     """The report: one table per section, one column per solver.
 
     Run cells read ``touchdowns/required``, then the outcome if the run fell, else the
-    VLO fixed-point shift (z [mm], theta [mrad]) from the solver's unperturbed run.
+    VLO fixed-point shift (z [mm], theta [mrad]) from the solver's unperturbed run, and
+    the number of re-contacts of a lifted foot (`SimConfig.recontact`) if any.
     """
     res, p = study.results, study.plan
     lines = [

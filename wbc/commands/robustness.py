@@ -46,7 +46,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--ground-tolerance",
         metavar="M",
-        help="plant ground tolerance [m] (default 1e-6: a foot dipping 1 um ends the run)",
+        help="plant ground tolerance [m] (default 1e-6: a lifted rear foot lands again)",
     )
 
 

@@ -10,7 +10,7 @@ from wbc.constraints import FrictionCone, TorqueLimit
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.solvers import get_solver
 from wbc.stack import Stack, register_task
-from wbc.task import Task
+from wbc.task import Task, TaskEquation
 from wbc.tasks.generic import ComTask, FrameTask, OrientationTask, TorqueTask
 
 CONFIG = {
@@ -162,3 +162,65 @@ def test_compute_skips_inactive_tasks_and_empty_levels() -> None:
     levels = stack.compute(state)
     assert [lev.index for lev in levels] == [0]
     assert [eq.name for eq in levels[0].equations] == ["com"]
+
+
+class Custom(Task):
+    """An acceleration task with its own `compute` (references not from the PD law)."""
+
+    def __init__(self) -> None:
+        super().__init__("custom", 1, kp=50.0)
+
+    def residual(self, state):
+        return state.com[2:] - 1.0, state.J_com[2:], state.com_drift[2:]
+
+    def compute(self, state):
+        eq = super().compute(state)
+        return TaskEquation(eq.name, eq.J, eq.bias, eq.acc_ref + 1.0, eq.force_ref - 2.0,
+                            eq.error)  # fmt: skip
+
+
+def _assert_batched_equals_per_task(stack: Stack, state) -> None:
+    eqs = stack.compute(state)
+    by_name = {eq.name: eq for eq in eqs.equations}
+    row = 0
+    for lev in eqs:
+        for task in lev.tasks:
+            ref = task.compute(state)
+            got = by_name[task.name]
+            for attr in ("J", "bias", "acc_ref", "force_ref", "error"):
+                np.testing.assert_allclose(getattr(got, attr), getattr(ref, attr), atol=1e-12)
+            if task.space == "acceleration":
+                sl = slice(row, row + task.dim)
+                np.testing.assert_allclose(eqs.acc_ref[sl], ref.acc_ref, atol=1e-12)
+                np.testing.assert_allclose(eqs.J[sl], ref.J, atol=1e-12)
+                row += task.dim
+    assert row == eqs.J.shape[0]
+
+
+def test_batched_references_equal_each_tasks_own_and_follow_changes() -> None:
+    """The stacked PD evaluation equals Task.compute task by task, also after gains,
+    row weights, targets or activity change (the cached layout must see them)."""
+    sc = biped_scenario()
+    state = sc.robot.update(*sc.states["single"][3])
+    com = ComTask("com", axes=(0, 2), kp=100.0, kd=20.0, force_kp=900.0, target=(0.05, 0.9))
+    trunk = OrientationTask("trunk", frame="hip", target=1.5, kp=200.0, kd=30.0)
+    foot = FrameTask("foot", frame="swing_foot", axes=(0, 2), kp=40.0, target=(0.2, 0.1))
+    stack = Stack().add(com).add(Custom(), 0, 2.0).add(foot, 1).add(trunk, 1)
+    stack.add(TorqueTask("torque", weights=(10, 1, 1, 1, 1)), 2, 1e-4)
+    _assert_batched_equals_per_task(stack, state)
+    assert stack.compute(state).row_weights.tolist() == [1.0, 1.0, 2.0, 1.0, 1.0, 1.0]
+    before = stack.compute(state).acc_ref.copy()
+    com.kp, com.force_kd = 10.0, 5.0
+    foot.target = (0.3, 0.2)
+    _assert_batched_equals_per_task(stack, state)
+    assert np.abs(stack.compute(state).acc_ref - before)[:2].min() > 1.0
+    foot.weights = np.array([3.0, 4.0])
+    assert stack.compute(state).row_weights.tolist() == [1.0, 1.0, 2.0, 3.0, 4.0, 1.0]
+    # a task that switches off drops its rows; one that switches on gets them back
+    sometimes = Sometimes()
+    stack.add(sometimes, level=1)
+    assert stack.compute(state).J.shape[0] == 6
+    sometimes.is_active = lambda s: True  # asked every tick (Sometimes overrides is_active)
+    eqs = stack.compute(state)
+    assert eqs.J.shape[0] == 7 and [t.name for t in eqs[1].tasks][-1] == "sometimes"
+    _assert_batched_equals_per_task(stack, state)

@@ -26,6 +26,7 @@ S as given.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable, Sequence
@@ -41,6 +42,12 @@ from wbc.exceptions import InvalidParameterError, UnknownNameError, WbcError
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _F64 = np.dtype(np.float64)
+
+
+@functools.cache
+def identity(n: int) -> np.ndarray:
+    """The read-only n x n identity (cached: np.eye costs ~1 us per call)."""
+    return _readonly(np.eye(n))
 
 
 def axis_selector(axes: Sequence[int]) -> slice | np.ndarray:
@@ -297,7 +304,7 @@ class State:
 
 
 def _inverse_inertia(state: State) -> np.ndarray:
-    _, Minv, info = lapack.dposv(state.M, np.eye(state.nv))
+    _, Minv, info = lapack.dposv(state.M, identity(state.nv))
     if info != 0:
         raise WbcError(f"the inertia matrix M is not positive definite (LAPACK info {info})")
     return Minv
@@ -393,8 +400,10 @@ class RobotModel:
         # access on Data costs ~0.2 us, a copy of a view ~0.1 us.
         d = self.data
         self._views = (d.M, d.nle, d.g, d.com[0], d.vcom[0], d.acom[0], d.Jcom)
+        # oMf's translation and rotation are views that pinocchio updates in place
         self._frame_items = tuple(
-            (name, fid, d.oMf[fid]) for name, fid in zip(names, self._frame_ids, strict=True)
+            (name, fid, d.oMf[fid].translation, d.oMf[fid].rotation)
+            for name, fid in zip(names, self._frame_ids, strict=True)
         )
 
     def contact_set(self, names: Sequence[str]) -> _ContactSet:
@@ -410,12 +419,12 @@ class RobotModel:
             cs = self._contact_sets[key] = _ContactSet(self, tuple(self.contacts[n] for n in key))
         return cs
 
-    def _vector(self, name: str, x: object, n: int) -> np.ndarray:
+    @staticmethod
+    def _vector(name: str, x: object, n: int) -> np.ndarray:
         # Fast path for what a control loop passes (a float64 array of the right shape);
-        # the sum of squares is NaN or inf exactly when an entry is (or |x| > 1e154).
+        # its finiteness is checked on the dynamics (`update`), one check for q and v.
         if type(x) is np.ndarray and x.dtype is _F64 and x.shape == (n,):
-            if math.isfinite(x @ x):
-                return x.copy()
+            return x.copy()
         return np.array(checks.array(name, x, (n,)))
 
     def update(
@@ -441,19 +450,24 @@ class RobotModel:
         # One sweep: M, nle, g, joint Jacobians, CoM, and data.a at qdd = 0 (so the
         # frames' classical accelerations below are Jdot v).
         pin.computeAllTerms(model, data, q, v)
+        M, nle, g, com, vcom, acom, Jcom = self._views
+        # nle = C(q, v) v + g(q) is NaN or inf when an entry of q or v is (or overflows)
+        if not math.isfinite(nle @ nle):
+            checks.array("q", q, (self.nq,))
+            checks.array("v", v, (self.nv,))
+            raise InvalidParameterError(f"the dynamics at q = {q}, v = {v} are not finite")
         pin.updateFramePlacements(model, data)
         pin.centerOfMass(model, data, pin.ACCELERATION, False)
-        M, nle, g, com, vcom, acom, Jcom = self._views
         M = M.copy()
         if self._lower is not None:
             M[self._lower] = M.T[self._lower]
         frames = {}
-        for name, fid, placement in self._frame_items:
-            H = placement.homogeneous
+        for name, fid, pos, rot in self._frame_items:
             frames[name] = FrameState(
-                H[:3, 3],
-                H[:3, :3],
+                pos.copy(),
+                rot.copy(),
                 pin.getFrameJacobian(model, data, fid, _LWA),
+                # .vector refers to the temporary Motion's memory: copy it
                 pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy(),
                 v,
             )
@@ -468,8 +482,10 @@ class RobotModel:
         else:
             Jc, drift_c = self._no_contact
         # Positional: keyword construction of this 21-field State costs 2x more.
+        if type(t) is not float or not math.isfinite(t):
+            t = checks.finite("t", t)
         return State(
-            checks.finite("t", t), q, v, M, nle.copy(), g.copy(), self.mass, self.gravity,
+            t, q, v, M, nle.copy(), g.copy(), self.mass, self.gravity,
             com.copy(), vcom.copy(), acom.copy(), Jcom.copy(), frames, cs.contacts, Jc,
             drift_c, self.actuation, self.base_contact, {} if info is None else dict(info), cs,
         )  # fmt: skip

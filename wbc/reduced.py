@@ -38,7 +38,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from wbc.exceptions import InvalidParameterError, SingularStackError
-from wbc.model import State
+from wbc.model import State, identity
 
 
 def spd_solve(A: np.ndarray, B: np.ndarray, what: str) -> np.ndarray:
@@ -72,7 +72,7 @@ def _contact_dynamics(state: State) -> ContactDynamics:
     if not state.nk:
         return ContactDynamics(np.zeros((state.nv, 0)), np.zeros((0, 0)), Minv, np.zeros(state.nv))
     MinvJcT = Minv @ state.Jc.T
-    Lc = spd_solve(state.Jc @ MinvJcT, np.eye(state.nk), "the contact Jacobian Jc M^-1 Jc^T")
+    Lc = spd_solve(state.Jc @ MinvJcT, identity(state.nk), "the contact Jacobian Jc M^-1 Jc^T")
     B = MinvJcT @ Lc
     return ContactDynamics(MinvJcT, Lc, Minv - B @ MinvJcT.T, -(B @ state.contact_drift))
 

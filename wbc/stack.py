@@ -34,11 +34,13 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+import numpy as np
+
 from wbc import checks
 from wbc.constraints import Constraint, build_constraint
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.model import State
-from wbc.task import Task, TaskEquation
+from wbc.task import _EPOCH, Task, TaskEquation
 
 T = TypeVar("T", bound=type)
 
@@ -95,15 +97,234 @@ class Level:
     projected: bool = True
 
 
-@dataclass(slots=True, eq=False)
 class LevelEquations:
-    """A level's active tasks linearized at one State (what solvers consume per tick)."""
+    """One level's active tasks linearized at a State: a view into `StackEquations`.
 
-    index: int
-    projected: bool
-    equations: list[TaskEquation]
-    weights: list[float]
-    tasks: list[Task]
+    Attributes:
+        index: the level's priority; projected: its `nullspace` flag.
+        tasks, weights: its active tasks and their stack weights, in insertion order.
+        rows: its acceleration tasks' rows in the stack's arrays.
+        torque: its torque-space tasks as (equation, stack weight, row weights).
+    """
+
+    __slots__ = ("_all", "index", "projected", "rows", "tasks", "torque", "weights")
+
+    def __init__(
+        self,
+        all_: StackEquations,
+        index: int,
+        projected: bool,
+        rows: slice,
+        tasks: list[Task],
+        weights: list[float],
+        torque: list,
+    ) -> None:
+        self._all, self.index, self.projected, self.rows = all_, index, projected, rows
+        self.tasks, self.weights, self.torque = tasks, weights, torque
+
+    @property
+    def dim(self) -> int:
+        """Number of acceleration-task rows."""
+        return self.rows.stop - self.rows.start
+
+    @property
+    def J(self) -> np.ndarray:
+        """Stacked Jacobian of the level's acceleration tasks (dim, nv)."""
+        return self._all.J[self.rows]
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Stacked Jdot v (dim,)."""
+        return self._all.bias[self.rows]
+
+    @property
+    def acc_ref(self) -> np.ndarray:
+        """Stacked desired task accelerations (dim,)."""
+        return self._all.acc_ref[self.rows]
+
+    @property
+    def force_ref(self) -> np.ndarray:
+        """Stacked desired task forces (dim,)."""
+        return self._all.force_ref[self.rows]
+
+    @property
+    def row_weights(self) -> np.ndarray | float:
+        """Stack weight times row weights of each row (dim,), or one float if uniform."""
+        w = self._all.row_weights
+        return w if type(w) is float else w[self.rows]
+
+    @property
+    def equations(self) -> list[TaskEquation]:
+        """The level's task equations, in insertion order (for diagnostics)."""
+        return [eq for eq in self._all.equations if eq.name in {t.name for t in self.tasks}]
+
+
+class _Layout:
+    """What depends only on which tasks are active and on their gains and weights: the
+    row of every acceleration task and the stacked gains and row weights.
+
+    An acceleration task that overrides `Task.compute` (its own references) gets zero
+    gains here, and its acc_ref / force_ref enter as the feed-forward terms."""
+
+    __slots__ = ("acc", "epoch", "fkd", "fkp", "force_pd", "kd", "kp", "levels", "m")
+    __slots__ += ("row_weights", "torque")
+
+    def __init__(self, levels: list[tuple[Level, list[bool]]], epoch: int) -> None:
+        self.epoch = epoch
+        self.acc: list[tuple[Task, slice, bool]] = []  # (task, rows, custom), row order
+        self.torque: list[tuple[Task, float, int]] = []  # (task, weight, level position)
+        # per level: (level, rows, active tasks, their weights, its indices in torque)
+        self.levels: list[tuple[Level, slice, list[Task], list[float], list[int]]] = []
+        kp, kd, fkp, fkd, w = [], [], [], [], []
+        m = 0
+        for lev, active in levels:
+            start = m
+            tasks, weights = [], []
+            for task, weight, on in zip(lev.tasks, lev.weights, active, strict=True):
+                if not on:
+                    continue
+                tasks.append(task)
+                weights.append(weight)
+                if task.space == "torque":
+                    self.torque.append((task, weight, len(self.levels)))
+                    continue
+                custom = type(task).compute is not Task.compute
+                self.acc.append((task, slice(m, m + task.dim), custom))
+                m += task.dim
+                for out, gain in zip((kp, kd, fkp, fkd), _GAINS, strict=True):
+                    out.append(np.zeros(task.dim) if custom else getattr(task, gain))
+                rw = task.weights
+                w.append(np.full(task.dim, weight) if rw is None else weight * np.asarray(rw))
+            if tasks:
+                k = len(self.levels)
+                mine = [i for i, (_, _, j) in enumerate(self.torque) if j == k]
+                self.levels.append((lev, slice(start, m), tasks, weights, mine))
+        self.m = m
+        cat = (lambda parts: _ro(np.concatenate(parts))) if m else (lambda _: _ro(np.zeros(0)))
+        self.kp, self.kd, self.fkp, self.fkd = cat(kp), cat(kd), cat(fkp), cat(fkd)
+        self.force_pd = bool(self.fkp.any() or self.fkd.any())
+        weights_ = cat(w)
+        # uniform weights are one float: the solvers then skip a product
+        self.row_weights = float(weights_[0]) if m and np.all(weights_ == weights_[0]) else weights_
+
+
+_GAINS = ("kp", "kd", "force_kp", "force_kd")
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+def _linearize(task: Task, custom: bool, state: State) -> tuple:
+    """(e, J, bias, (a_ff, f_ff)) of an acceleration task (`_Layout`)."""
+    if custom:
+        eq = task.compute(state)
+        return eq.error, eq.J, eq.bias, (eq.acc_ref, eq.force_ref)
+    e, J, bias = task.residual(state)
+    return e, J, bias, task.feedforward(state)
+
+
+class StackEquations:
+    """Every active task of a stack linearized at one State (what solvers consume).
+
+    The acceleration tasks of all levels are stacked, highest level first, into one
+    set of rows; the PD laws of `wbc.task` are evaluated for all rows at once, on first
+    access:
+
+        acc_ref = a_ff - Kp e - Kd J v,    force_ref = f_ff - Kp_f e - Kd_f J v.
+
+    Attributes:
+        J (m, nv), bias (m,), error (m,): the stacked acceleration tasks.
+        row_weights: stack weight x row weights per row (m,), or one float if uniform.
+        torque: the torque-space tasks as (equation, stack weight, row weights).
+        levels: the non-empty levels (`LevelEquations` views), highest first; iterating
+            over a StackEquations iterates over them.
+    """
+
+    __slots__ = ("J", "_acc_ref", "_equations", "_ff", "_force_ref", "_lay", "_v", "bias")
+    __slots__ += ("_levels", "error", "row_weights", "torque")
+
+    def __init__(
+        self,
+        lay: _Layout,
+        v: np.ndarray,
+        J: np.ndarray,
+        bias: np.ndarray,
+        error: np.ndarray,
+        ff: list,
+        torque: list,
+    ) -> None:
+        self._lay, self._v, self.J, self.bias, self.error = lay, v, J, bias, error
+        self._acc_ref = self._force_ref = self._equations = None
+        self._ff = ff
+        self.row_weights = lay.row_weights
+        self.torque = [
+            (eq, w, task.weights) for (task, w, _), eq in zip(lay.torque, torque, strict=True)
+        ]
+        self._levels = None
+
+    @property
+    def levels(self) -> list[LevelEquations]:
+        """The non-empty levels as `LevelEquations` views, highest first."""
+        if self._levels is None:
+            lay, torque = self._lay, self.torque
+            self._levels = [
+                LevelEquations(
+                    self, lev.index, lev.projected, rows, tasks, weights,
+                    [torque[i] for i in mine] if mine else [],
+                )
+                for lev, rows, tasks, weights, mine in lay.levels
+            ]  # fmt: skip
+        return self._levels
+
+    def _feedforward(self, i: int) -> np.ndarray:
+        ff = self._ff
+        if len(ff) == 1:
+            return ff[0][i]
+        return np.concatenate([f[i] for f in ff]) if ff else np.zeros(0)
+
+    @property
+    def acc_ref(self) -> np.ndarray:
+        """Desired accelerations a_ff - Kp e - Kd J v of every row (m,)."""
+        if self._acc_ref is None:
+            lay = self._lay
+            self._acc_ref = self._feedforward(0) - lay.kp * self.error - lay.kd * (self.J @ self._v)
+        return self._acc_ref
+
+    @property
+    def force_ref(self) -> np.ndarray:
+        """Desired task forces f_ff - Kp_f e - Kd_f J v of every row (m,)."""
+        if self._force_ref is None:
+            lay, f = self._lay, self._feedforward(1)
+            if lay.force_pd:
+                f = f - lay.fkp * self.error - lay.fkd * (self.J @ self._v)
+            self._force_ref = f
+        return self._force_ref
+
+    @property
+    def equations(self) -> list[TaskEquation]:
+        """One TaskEquation per active task (acceleration tasks as views), for diagnostics."""
+        if self._equations is None:
+            acc, force = self.acc_ref, self.force_ref
+            eqs = {
+                task.name: TaskEquation(
+                    task.name, self.J[sl], self.bias[sl], acc[sl], force[sl], self.error[sl]
+                )
+                for task, sl, _ in self._lay.acc
+            }
+            eqs.update({eq.name: eq for eq, _, _ in self.torque})
+            self._equations = [eqs[t.name] for lev in self.levels for t in lev.tasks]
+        return self._equations
+
+    def __iter__(self):
+        return iter(self.levels)
+
+    def __len__(self) -> int:
+        return len(self.levels)
+
+    def __getitem__(self, i: int) -> LevelEquations:
+        return self.levels[i]
 
 
 class Stack:
@@ -116,6 +337,8 @@ class Stack:
     def __init__(self, constraints: Iterable[Constraint] = ()) -> None:
         self._levels: dict[int, Level] = {}
         self._sorted: tuple[Level, ...] = ()
+        self._toggling: tuple[Task, ...] = ()
+        self._layouts: dict[tuple[bool, ...], _Layout] = {}
         self.constraints: list[Constraint] = []
         #: incremented by every change, so solvers can cache what depends on the layout
         self.version = 0
@@ -183,6 +406,9 @@ class Stack:
     def _changed(self) -> None:
         self._sorted = tuple(self._levels[i] for i in sorted(self._levels))
         self.version += 1
+        # tasks whose activity can change per tick (they override `Task.is_active`)
+        self._toggling = tuple(t for t in self.tasks if type(t).is_active is not Task.is_active)
+        self._layouts: dict[tuple[bool, ...], _Layout] = {}
 
     @property
     def levels(self) -> tuple[Level, ...]:
@@ -201,19 +427,35 @@ class Stack:
                 return t
         raise UnknownNameError("task", name, [t.name for t in self.tasks])
 
-    def compute(self, state: State) -> list[LevelEquations]:
-        """Linearize every active task at `state`, level by level (empty levels dropped)."""
-        out = []
-        for lev in self._sorted:
-            eqs, ws, ts = [], [], []
-            for task, w in zip(lev.tasks, lev.weights, strict=True):
-                if task.is_active(state):
-                    eqs.append(task.compute(state))
-                    ws.append(w)
-                    ts.append(task)
-            if eqs:
-                out.append(LevelEquations(lev.index, lev.projected, eqs, ws, ts))
-        return out
+    def compute(self, state: State) -> StackEquations:
+        """Linearize every active task at `state` (`StackEquations`; empty levels dropped).
+
+        The layout (rows, stacked gains and weights) is cached per set of active tasks;
+        a change of a task's gains or weights (`wbc.task.layout_epoch`) or of the stack
+        rebuilds it.
+        """
+        toggling = self._toggling
+        mask = tuple(t.is_active(state) for t in toggling) if toggling else ()
+        lay = self._layouts.get(mask)
+        if lay is None or lay.epoch != _EPOCH[0]:
+            lay = self._layouts[mask] = self._layout(state, mask)
+        acc = lay.acc
+        if len(acc) == 1:
+            e, J, bias, f = _linearize(acc[0][0], acc[0][2], state)
+            ff = [f]
+        else:
+            m, ff = lay.m, []
+            J, e, bias = np.empty((m, state.nv)), np.empty(m), np.empty(m)
+            for task, sl, custom in acc:
+                e[sl], J[sl], bias[sl], f = _linearize(task, custom, state)
+                ff.append(f)
+        torque = [task.compute(state) for task, _, _ in lay.torque]
+        return StackEquations(lay, state.v, J, bias, e, ff, torque)
+
+    def _layout(self, state: State, mask: tuple[bool, ...]) -> _Layout:
+        on = dict(zip(self._toggling, mask, strict=True))
+        levels = [(lev, [on.get(t, True) for t in lev.tasks]) for lev in self._sorted]
+        return _Layout(levels, _EPOCH[0])
 
     def describe(self) -> list[dict[str, Any]]:
         """One dict per task (level, name, type, weight, projected) and per constraint."""

@@ -30,6 +30,15 @@ from wbc.model import State
 
 SPACES = ("acceleration", "torque")
 
+#: bumped by every change of a task's gains or row weights, so that a `Stack` can cache
+#: its per-row gains and weights and still see such changes (one int compare per tick)
+_EPOCH = [0]
+
+
+def layout_epoch() -> int:
+    """The counter of gain and row-weight changes (see `_EPOCH`)."""
+    return _EPOCH[0]
+
 
 class TaskEquation:
     """One task, linearized at a State (read-only by convention).
@@ -126,6 +135,7 @@ class _Gain:
         # Checked here, not per tick: a reduction costs ~1 us.
         f = [getattr(task, a, None) for a in ("_force_kp", "_force_kd")]
         task._force_pd = any(x is not None and x.any() for x in f)
+        _EPOCH[0] += 1
 
 
 class Task(ABC):
@@ -143,7 +153,7 @@ class Task(ABC):
     """
 
     space = "acceleration"
-    weights: np.ndarray | None = None
+    _weights: np.ndarray | None = None
     kp, kd, force_kp, force_kd = _Gain(), _Gain(), _Gain(), _Gain()
 
     def __init__(
@@ -163,6 +173,16 @@ class Task(ABC):
         self.kp, self.kd, self.force_kp, self.force_kd = kp, kd, force_kp, force_kd
         self._zero = np.zeros(self.dim)
         self._zero.flags.writeable = False
+
+    @property
+    def weights(self) -> np.ndarray | None:
+        """Per-row weights (k,) of the task's cost, or None for all ones."""
+        return self._weights
+
+    @weights.setter
+    def weights(self, value: np.ndarray | None) -> None:
+        self._weights = value
+        _EPOCH[0] += 1
 
     @abstractmethod
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -19,7 +19,7 @@ from scipy.linalg import lapack
 from wbc.constraints import Constraint, Rows, stack_rows, violation
 from wbc.exceptions import SingularStackError
 from wbc.model import State
-from wbc.stack import LevelEquations, Stack
+from wbc.stack import Stack, StackEquations
 from wbc.task import TaskEquation
 
 T = TypeVar("T", bound=type)
@@ -62,7 +62,7 @@ class Solution:
     solver: str
     iterations: int
     x: np.ndarray
-    _levels: list[LevelEquations] = field(repr=False)
+    _equations: StackEquations = field(repr=False)
     _rows: Rows | None = field(repr=False)
     _constraints: Sequence[Constraint] = field(repr=False)
     _state: State = field(repr=False)
@@ -83,8 +83,7 @@ class Solution:
         if self._residuals is None:
             self._residuals = {
                 eq.name: eq.residual(self.tau if eq.space == "torque" else self.qdd)
-                for lev in self._levels
-                for eq in lev.equations
+                for eq in self._equations.equations
             }
         return self._residuals
 
@@ -98,14 +97,14 @@ class Solution:
     @property
     def equations(self) -> list[TaskEquation]:
         """The task equations the solution was computed from, highest level first."""
-        return [eq for lev in self._levels for eq in lev.equations]
+        return self._equations.equations
 
 
 def make_solution(
     solver: str,
     stack: Stack,
     state: State,
-    levels: list[LevelEquations],
+    equations: StackEquations,
     x: np.ndarray,
     status: str = "solved",
     iterations: int = 0,
@@ -121,7 +120,7 @@ def make_solution(
         solver,
         iterations,
         x,
-        levels,
+        equations,
         rows,
         tuple(stack.constraints),
         state,
@@ -149,16 +148,6 @@ class Solver(ABC):
 
 #: a task equation with its stack weight and row weights
 Weighted = tuple[TaskEquation, float, np.ndarray | None]
-
-
-def split_spaces(levels: Sequence[LevelEquations]) -> tuple[list[Weighted], list[Weighted]]:
-    """(equation, stack weight, row weights) of the acceleration and the torque tasks."""
-    acc: list[Weighted] = []
-    torque: list[Weighted] = []
-    for lev in levels:
-        for eq, w, task in zip(lev.equations, lev.weights, lev.tasks, strict=True):
-            (torque if eq.space == "torque" else acc).append((eq, w, task.weights))
-    return acc, torque
 
 
 _EYES: dict[int, bytes] = {}

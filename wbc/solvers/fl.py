@@ -25,10 +25,12 @@ from wbc.solvers.base import (
     Solver,
     make_solution,
     register_solver,
-    split_spaces,
     torque_norm,
 )
-from wbc.stack import Stack
+from wbc.stack import Stack, StackEquations
+
+_NO_FORCE = np.zeros(0)
+_NO_FORCE.flags.writeable = False
 
 
 @register_solver("fl")
@@ -49,37 +51,33 @@ class FeedbackLinearization(Solver):
             raise InvalidParameterError(
                 f"fl needs full actuation (na = nv = {nv}), got na = {state.na}"
             )
-        levels = stack.compute(state)
-        acc, torque = split_spaces(levels)
-        Js = [eq.J for eq, _, _ in acc]
-        rhs = [eq.acc_ref - eq.bias for eq, _, _ in acc]
+        eqs = stack.compute(state)
+        J, rhs = eqs.J, eqs.acc_ref - eqs.bias
         if state.nk:
-            Js.append(state.Jc)
-            rhs.append(-state.contact_drift)
-        m = sum(J.shape[0] for J in Js)
-        if m != nv:
+            J = np.vstack((J, state.Jc))
+            rhs = np.concatenate((rhs, -state.contact_drift))
+        if J.shape[0] != nv:
             raise SingularStackError(
-                f"fl needs a square stack: {self._rows(acc, state)} = {m} rows for nv = {nv}"
+                f"fl needs a square stack: {self._rows(eqs, state)} = {J.shape[0]} rows "
+                f"for nv = {nv}"
             )
-        A = Js[0] if len(Js) == 1 else np.vstack(Js)
-        b = rhs[0] if len(rhs) == 1 else np.concatenate(rhs)
-        lu, _, qdd, info = lapack.dgesv(A, b)
+        lu, _, qdd, info = lapack.dgesv(J, rhs)
         pivots = [abs(p) for p in lu.diagonal().tolist()]  # Python min/max: 5x faster here
         if info != 0 or min(pivots) <= self.rcond * max(pivots):
             raise SingularStackError(
-                f"fl stack is singular: {self._rows(acc, state)} has rank "
-                f"{np.linalg.matrix_rank(A)} < {nv}"
+                f"fl stack is singular: {self._rows(eqs, state)} has rank "
+                f"{np.linalg.matrix_rank(J)} < {nv}"
             )
         r = state.M @ qdd + state.h
         if state.nk:
-            tau, lam = distribute_torques(state, r, *torque_norm(torque, nv))
+            tau, lam = distribute_torques(state, r, *torque_norm(eqs.torque, nv))
         else:
-            tau, lam = r, np.zeros(0)
-        return make_solution(self.name, stack, state, levels, np.concatenate((qdd, tau, lam)))
+            tau, lam = r, _NO_FORCE
+        return make_solution(self.name, stack, state, eqs, np.concatenate((qdd, tau, lam)))
 
     @staticmethod
-    def _rows(acc: list, state: State) -> str:
-        parts = [f"{eq.name} ({eq.dim})" for eq, _, _ in acc]
+    def _rows(eqs: StackEquations, state: State) -> str:
+        parts = [f"{t.name} ({t.dim})" for lev in eqs for t in lev.tasks if t.space != "torque"]
         if state.nk:
             parts.append(f"contacts {[c.frame for c in state.contacts]} ({state.nk})")
         return " + ".join(parts) or "no tasks"

@@ -22,7 +22,6 @@ from wbc.solvers.base import (
     Solution,
     make_solution,
     register_solver,
-    split_spaces,
     torque_quadratic,
 )
 from wbc.solvers.wqp import QpProblem, QpSolver
@@ -30,14 +29,15 @@ from wbc.stack import LevelEquations, Stack
 
 
 def _lock_rows(state: State, lev: LevelEquations) -> np.ndarray:
-    """A level's task Jacobians as rows over x = [qdd; tau; lambda]."""
+    """A level's task Jacobians as rows over x = [qdd; tau; lambda] (acceleration tasks
+    on qdd, then torque tasks on tau)."""
     nv, na = state.nv, state.na
-    L = np.zeros((sum(eq.dim for eq in lev.equations), state.nx))
-    i = 0
-    for eq in lev.equations:
-        cols = slice(0, nv) if eq.space == "acceleration" else slice(nv, nv + na)
-        L[i : i + eq.dim, cols] = eq.J
-        i += eq.dim
+    m = lev.dim
+    L = np.zeros((m + sum(eq.dim for eq, _, _ in lev.torque), state.nx))
+    L[:m, :nv] = lev.J
+    for eq, _, _ in lev.torque:
+        L[m : m + eq.dim, nv : nv + na] = eq.J
+        m += eq.dim
     return L
 
 
@@ -47,7 +47,8 @@ class HierarchicalQP(QpSolver):
     at every level)."""
 
     def _solve(self, stack: Stack, state: State) -> Solution:
-        levels = stack.compute(state)
+        eqs = stack.compute(state)
+        levels = eqs.levels
         f = self.formulation
         A_dyn, b_dyn = f.dynamics(state)
         rows = f.constraints(stack, state)
@@ -56,10 +57,14 @@ class HierarchicalQP(QpSolver):
         names = state._cs.names
         # The contact-distribution term follows the whole stack's torque tasks (as fl's
         # eq. (27) does) at every level.
-        dist = f.distribution_cost(state, *torque_quadratic(split_spaces(levels)[1], state.na))
+        dist = f.distribution_cost(state, *torque_quadratic(eqs.torque, state.na))
         # A stack without tasks still gets one (regularization-only) problem.
         for i, lev in enumerate(levels or [None]):
-            H, g = f.cost(state, [] if lev is None else [lev], dist)
+            if lev is None:
+                H, g = f.cost(state, eqs.J, eqs.bias, 1.0, [], dist)
+            else:
+                r = lev.bias - lev.acc_ref
+                H, g = f.cost(state, lev.J, r, lev.row_weights, lev.torque, dist)
             A = A_parts[0] if len(A_parts) == 1 else np.vstack(A_parts)
             b = b_parts[0] if len(b_parts) == 1 else np.concatenate(b_parts)
             x, it = self.backend.solve(("hqp", names, i), QpProblem(H, g, A, b, *rows))
@@ -68,7 +73,7 @@ class HierarchicalQP(QpSolver):
                 L = _lock_rows(state, lev)
                 A_parts.append(L)
                 b_parts.append(L @ x)
-        return make_solution(self.name, stack, state, levels, x, "solved", iterations, rows)
+        return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
 
     def __repr__(self) -> str:
         return f"HierarchicalQP(backend={self.backend.name!r})"

@@ -28,14 +28,13 @@ from __future__ import annotations
 import numpy as np
 
 from wbc.exceptions import InvalidParameterError, SingularStackError
-from wbc.model import State
+from wbc.model import State, identity
 from wbc.reduced import contact_dynamics, distribute_torques, forward_dynamics, spd_solve
 from wbc.solvers.base import (
     Solution,
     Solver,
     make_solution,
     register_solver,
-    split_spaces,
     torque_norm,
 )
 from wbc.stack import Stack
@@ -52,10 +51,21 @@ def projector(J: np.ndarray, Minv: np.ndarray, damping: float = 0.0) -> np.ndarr
             units (1/kg for a CoM task).
     """
     MinvJT = Minv @ J.T
+    return identity(Minv.shape[0]) - MinvJT @ _solve_lambda(J, MinvJT, J, damping)
+
+
+def project(J: np.ndarray, Minv: np.ndarray, tau: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    """N^T tau = tau - J^T (J M^-1 J^T)^-1 J M^-1 tau, without forming N (`projector`)."""
+    MinvJT = Minv @ J.T
+    return tau - J.T @ _solve_lambda(J, MinvJT, MinvJT.T @ tau, damping)
+
+
+def _solve_lambda(J: np.ndarray, MinvJT: np.ndarray, B: np.ndarray, damping: float) -> np.ndarray:
+    """(J M^-1 J^T + damping I)^-1 B."""
     L_inv = J @ MinvJT
     if damping:
-        L_inv = L_inv + damping * np.eye(L_inv.shape[0])
-    return np.eye(Minv.shape[0]) - MinvJT @ spd_solve(L_inv, J, "J M^-1 J^T of the higher levels")
+        L_inv = L_inv + damping * identity(L_inv.shape[0])
+    return spd_solve(L_inv, B, "J M^-1 J^T of the higher levels")
 
 
 @register_solver("nullspace")
@@ -77,29 +87,30 @@ class NullspaceProjection(Solver):
             raise InvalidParameterError(
                 f"nullspace needs full actuation (na = nv = {state.nv}), got na = {state.na}"
             )
-        levels = stack.compute(state)
+        eqs = stack.compute(state)
         Mc_inv = contact_dynamics(state).Mc_inv
         tau = np.zeros(state.nv)
+        force = eqs.force_ref
         J_higher: np.ndarray | None = None  # stacked Jacobian of the projected levels so far
-        for lev in levels:
-            acc = [eq for eq in lev.equations if eq.space == "acceleration"]
-            if not acc:
+        for lev in eqs:
+            rows = lev.rows
+            if rows.stop == rows.start:
                 continue
-            J = acc[0].J if len(acc) == 1 else np.vstack([eq.J for eq in acc])
-            f = acc[0].force_ref if len(acc) == 1 else np.concatenate([eq.force_ref for eq in acc])
-            t = J.T @ f
+            J = eqs.J[rows]
+            t = J.T @ force[rows]
             if lev.projected:
                 if J_higher is not None:
                     try:
-                        t = projector(J_higher, Mc_inv, self.damping).T @ t
+                        t = project(J_higher, Mc_inv, t, self.damping)
                     except SingularStackError as exc:
                         raise SingularStackError(
                             f"nullspace: the levels above level {lev.index} are singular "
                             f"({J_higher.shape[0]} rows): {exc}"
                         ) from None
+                # the projected levels so far (not always a contiguous block of rows)
                 J_higher = J if J_higher is None else np.vstack((J_higher, J))
             tau += t
         if state.nk:
-            tau, _ = distribute_torques(state, tau, *torque_norm(split_spaces(levels)[1], state.nv))
+            tau, _ = distribute_torques(state, tau, *torque_norm(eqs.torque, state.nv))
         qdd, lam = forward_dynamics(state, tau)
-        return make_solution(self.name, stack, state, levels, np.concatenate((qdd, tau, lam)))
+        return make_solution(self.name, stack, state, eqs, np.concatenate((qdd, tau, lam)))

@@ -56,10 +56,9 @@ from wbc.solvers.base import (
     Weighted,
     make_solution,
     register_solver,
-    split_spaces,
     torque_quadratic,
 )
-from wbc.stack import LevelEquations, Stack
+from wbc.stack import Stack
 
 
 @dataclass(slots=True, eq=False)
@@ -290,28 +289,31 @@ class QpFormulation:
     def cost(
         self,
         state: State,
-        levels: Sequence[LevelEquations],
+        J: np.ndarray,
+        r: np.ndarray,
+        w: np.ndarray | float,
+        torque: Sequence[Weighted],
         distribution: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """H, g of the tasks of `levels` plus the regularization and the distribution term.
+        """H, g of the tasks plus the regularization and the distribution term.
 
         1/2 x^T H x + g^T x is half the module docstring's cost (same minimizer, and
-        no factor 2 to multiply in). Each space's tasks are stacked first: one product
-        per block costs less than one per task.
+        no factor 2 to multiply in).
 
         Args:
-            state: the tick's State; levels: the levels whose tasks enter.
+            state: the tick's State.
+            J, r, w: the stacked acceleration tasks (m, nv), their bias - acc_ref (m,)
+                and row weights ((m,), or one float); m may be 0.
+            torque: the torque tasks as (equation, stack weight, row weights).
             distribution: (Hd, gd) of `distribution_cost` to add to the torque block, or
-                None to derive the term from the torque tasks of `levels`.
+                None to derive the term from `torque`.
         """
         nv, na = state.nv, state.na
         _, H, Hq, Ht = self._template(state)
         H = H.copy()
         g = np.zeros(H.shape[0])
-        acc, torque = _gather(levels)
-        if acc is not None:
-            J, r, w = acc
-            JT = J.T if w is _ONE else J.T * w  # weights 1: one product less
+        if J.shape[0]:
+            JT = J.T if type(w) is float and w == 1.0 else J.T * w  # no product for 1.0
             H[:nv, :nv] = JT @ J + Hq
             g[:nv] = JT @ r
         # The torque tasks as (tau - tau_d)^T W (tau - tau_d); W is a diagonal (na,)
@@ -360,31 +362,6 @@ class QpFormulation:
         return self.constraint_rows(stack.constraints, state)
 
 
-Rowset = tuple[np.ndarray, np.ndarray, np.ndarray | float]
-_ONE = 1.0  # the weight that needs no multiplication
-
-
-def _gather(levels: Sequence[LevelEquations]) -> tuple[Rowset | None, list[Weighted]]:
-    """The acceleration tasks stacked (J, bias - acc_ref, row weights: a float when
-    uniform, `_ONE` when all 1), and the torque tasks as `split_spaces` gives them."""
-    acc, torque = split_spaces(levels)
-    if not acc:
-        return None, torque
-    ws = [w if rw is None else w * rw for _, w, rw in acc]
-    if all(type(w) is float for w in ws) and min(ws) == max(ws):
-        w = _ONE if ws[0] == 1.0 else ws[0]
-    else:
-        w = np.concatenate(
-            [np.broadcast_to(w, (eq.dim,)) for (eq, _, _), w in zip(acc, ws, strict=True)]
-        )
-    if len(acc) == 1:
-        eq = acc[0][0]
-        return (eq.J, eq.bias - eq.acc_ref, w), torque
-    J = np.vstack([eq.J for eq, _, _ in acc])
-    r = np.concatenate([eq.bias - eq.acc_ref for eq, _, _ in acc])
-    return (J, r, w), torque
-
-
 class QpSolver(Solver):
     """What the QP solvers share: a backend and the (qdd, tau, lambda) formulation.
 
@@ -411,14 +388,14 @@ class WeightedQP(QpSolver):
     """One weighted QP (module docstring; arguments of `QpSolver`)."""
 
     def _solve(self, stack: Stack, state: State) -> Solution:
-        levels = stack.compute(state)
+        eqs = stack.compute(state)
         f = self.formulation
-        H, g = f.cost(state, levels)
+        H, g = f.cost(state, eqs.J, eqs.bias - eqs.acc_ref, eqs.row_weights, eqs.torque)
         A, b = f.dynamics(state)
         rows = f.constraints(stack, state)
         p = QpProblem(H, g, A, b, *rows)
         x, iterations = self.backend.solve(("wqp", state._cs.names), p)
-        return make_solution(self.name, stack, state, levels, x, "solved", iterations, rows)
+        return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
 
     def __repr__(self) -> str:
         return f"WeightedQP(backend={self.backend.name!r})"

@@ -289,3 +289,20 @@ def test_example_runs_briefly(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "## Control delay" in out and "| 5 |" in out
     assert (tmp_path / "robustness.md").exists() and (tmp_path / "robustness.json").exists()
+
+
+def test_cli_plan_options_reach_the_plan_and_are_checked(capsys):
+    import argparse
+
+    from wbc.commands.robustness import _plan_changes
+
+    ns = argparse.Namespace(
+        steps="12", phases=["mid_ss"], levels=["-0.1", "0.1"], delays=["1", "3"], terrain=None
+    )
+    changes = _plan_changes(ns)
+    assert changes == {"steps": 12, "phases": ("mid_ss",), "levels": (-0.1, 0.1), "delays": (1, 3)}
+    R.StudyPlan(**changes)  # a valid plan
+    with pytest.raises(InvalidParameterError, match="--steps must be a whole number"):
+        _plan_changes(argparse.Namespace(**{**vars(ns), "steps": "2.5"}))
+    assert main(["robustness", "--phases", "sideways", "--solver", "fl"]) == 2
+    assert "sideways" in capsys.readouterr().err

@@ -14,6 +14,9 @@ measurement): 2-step runs, pushes at mid single support only with 2 runs per
 bisection and 1 touchdown required after, the trunk mass at +-20 % only, one noise
 level, a 5-period delay, +-2 cm of ground.
 ``--ground-tolerance M`` sets the plant's `SimConfig.ground_tolerance` [m] for every run.
+``--steps N``, ``--phases P ...``, ``--levels L ...`` (relative mismatch levels, e.g.
+-0.1 0.1), ``--delays K ...`` and ``--terrain H ...`` [m] replace those fields of the
+plan (`wbc.apps.robustness.StudyPlan`), for a cheaper or a finer study.
 ``--soak N`` instead walks N steps per solver and compares the first and last 50.
 """
 
@@ -43,6 +46,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR", help="write the report, JSON and figures")
     parser.add_argument("--jobs", default="2", metavar="J", help="worker processes (default 2)")
     parser.add_argument("--soak", metavar="N", help="soak test: walk N steps per solver")
+    parser.add_argument("--steps", metavar="N", help="steps of the mismatch/noise/delay runs")
+    parser.add_argument("--phases", nargs="+", metavar="P", help="push phases (default all)")
+    parser.add_argument(
+        "--levels", nargs="+", metavar="L", help="relative mismatch levels (e.g. -0.1 0.1)"
+    )
+    parser.add_argument("--delays", nargs="+", metavar="K", help="delays [control periods]")
+    parser.add_argument("--terrain", nargs="+", metavar="H", help="ground steps [m]")
     parser.add_argument(
         "--ground-tolerance",
         metavar="M",
@@ -76,8 +86,34 @@ def run(args: argparse.Namespace) -> int:
     if args.ground_tolerance is not None:
         tol = checks.positive("--ground-tolerance", args.ground_tolerance, "[m]")
         plan = replace(plan, ground_tolerance=tol)
+    plan = replace(plan, **_plan_changes(args))
     study = R.study(solvers, plan, sections=args.sections or R.SECTIONS, jobs=int(jobs))
     if out:
         print(f"[robustness] wrote {R.write(study, out)}", file=sys.stderr)
     print(json.dumps(R.to_json(study), indent=1) if args.json else R.markdown(study))
     return 0
+
+
+def _plan_changes(args: argparse.Namespace) -> dict:
+    """The `StudyPlan` fields given on the command line (validated by the plan)."""
+    from wbc import checks
+    from wbc.exceptions import InvalidParameterError
+
+    def count(name: str, text: str) -> int:
+        value = checks.positive(name, text)
+        if value != int(value):
+            raise InvalidParameterError(f"{name} must be a whole number, got {text!r}")
+        return int(value)
+
+    changes: dict = {}
+    if args.steps is not None:
+        changes["steps"] = count("--steps", args.steps)
+    if args.phases:
+        changes["phases"] = tuple(args.phases)
+    if args.levels:
+        changes["levels"] = tuple(checks.finite("--levels", x) for x in args.levels)
+    if args.delays:
+        changes["delays"] = tuple(count("--delays", x) for x in args.delays)
+    if args.terrain:
+        changes["terrain"] = tuple(checks.finite("--terrain", x) for x in args.terrain)
+    return changes

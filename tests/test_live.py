@@ -93,6 +93,12 @@ def test_settings_defaults_are_the_walking_controllers():
     walking = WalkingParams()
     for name, value in LiveSettings().walking_params().items():
         assert getattr(walking, name) == value, name
+    for solver in live.SOLVER_NAMES:  # unset gains are each solver's own
+        own = WalkingParams.for_solver(solver)
+        settings = LiveSettings(solver=solver)
+        assert {n: settings.gain(n) for n in live.GAINS} == {n: getattr(own, n) for n in live.GAINS}
+    assert LiveSettings(solver="nullspace").gain("swing_force_kp") == 3e4
+    assert LiveSettings(solver="nullspace", swing_force_kp=10.0).gain("swing_force_kp") == 10.0
 
 
 def test_fallback_holds_its_posture():
@@ -110,7 +116,7 @@ def test_fallback_holds_its_posture():
 def test_settings_apply_between_ticks_not_before():
     s = still()
     s.set(trunk_kp=100.0, solver="wqp")
-    assert s.controller.kp == 400.0 and s.settings.trunk_kp == 400.0  # only queued
+    assert s.controller.kp == 400.0 and s.settings.trunk_kp is None  # only queued
     s.tick()
     assert s.controller.kp == 100.0 and s.settings.trunk_kp == 100.0
     assert s.settings.solver == "wqp"
@@ -240,6 +246,26 @@ def test_the_solver_switches_at_the_next_touchdown(walking_session):
 
 
 @walking
+def test_a_solver_switch_brings_the_new_solvers_own_gains(walking_session):
+    """Unset gains follow the solver: nullspace gets its stiff swing at the switch (and
+    the running fl controller keeps its own until then); a set gain is kept."""
+    s = walking_session
+    s.set(solver="nullspace", trunk_kp=350.0)
+    s.tick()
+    fl_gain = live.solver_gains("fl")["swing_force_kp"]
+    np.testing.assert_allclose(s.controller.swing.force_kp, fl_gain)
+    while s.snapshot().step == 0 and s.ended is None:
+        s.advance(0.01)
+    assert s.snapshot().step >= 1, s.ended
+    c = s.controller
+    assert s.snapshot().solver == "nullspace", s.notice
+    np.testing.assert_allclose(c.swing.force_kp, 3e4)
+    np.testing.assert_allclose(c.swing.force_kd, 5e3)
+    np.testing.assert_allclose(c.trunk.kp, 350.0)
+    assert c.params.touchdown_lead == 0.03 and c.params.landing == "com"
+
+
+@walking
 def test_the_swing_path_passes_through_the_swing_foot(walking_session):
     snap = walking_session.snapshot()  # t = 0: the foot is on its planned path (xi = 0)
     foot = snap.stance_foot + Biped().swing_foot(snap.q)
@@ -304,6 +330,20 @@ def test_panel_shows_a_fall_and_reset_clears_it(app):
         app.frame(1 / 30)
     assert "Running" in app.panel.readout.content and app.panel.reset.color is None
     assert len(app.panel.plot_z.data[0]) >= 2
+
+
+def test_gain_sliders_show_the_gains_in_force(app):
+    """After a solver change the unset gains' sliders show the new solver's defaults,
+    without fixing them as set values; a set gain keeps its slider."""
+    gains = app.panel._gains
+    settings = app.session.settings
+    assert gains["swing_force_kp"].value == settings.gain("swing_force_kp")
+    app.session.set(solver="nullspace", trunk_kp=350.0)
+    for _ in range(3):
+        app.frame(1 / 30)
+    assert gains["swing_force_kp"].value == live.solver_gains("nullspace")["swing_force_kp"]
+    assert gains["trunk_kp"].value == 350.0
+    assert app.session.settings.swing_force_kp is None
 
 
 # ------------------------------------------------------------------ command and example

@@ -77,8 +77,8 @@ GAINS = {
     "swing_kd": ("swing kd [1/s]", 100.0),
     "trunk_kp": ("trunk kp [1/s²]", 1000.0),
     "trunk_kd": ("trunk kd [1/s]", 100.0),
-    "swing_force_kp": ("swing force kp [N/m]", 5000.0),
-    "swing_force_kd": ("swing force kd [N s/m]", 500.0),
+    "swing_force_kp": ("swing force kp [N/m]", 50000.0),
+    "swing_force_kd": ("swing force kd [N s/m]", 10000.0),
     "trunk_force_kp": ("trunk force kp [N m/rad]", 5000.0),
     "trunk_force_kd": ("trunk force kd [N m s/rad]", 500.0),
 }
@@ -102,7 +102,9 @@ class LiveSettings:
         solver: ``fl``, ``nullspace``, ``wqp`` or ``hqp`` (next touchdown, or reset).
         k_E: energy gain of eq. (15) [1/s]; E_d: desired SLIP energy [J], None = `energy`.
         alpha: SLIP angle of attack [rad]; energy: SLIP gait energy [J] (both on reset).
-        swing_kp ... trunk_force_kd: the task gains of `GAINS` (WalkingParams' units).
+        swing_kp ... trunk_force_kd: the task gains of `GAINS` (WalkingParams' units);
+            None (the default) takes the solver's own (`WalkingParams.for_solver`, so
+            nullspace gets its stiffer swing), also after a solver switch (`gain`).
         speed: simulated seconds per wall-clock second wished for.
         push_force: push magnitude [N]; push_angle: its direction [deg] from +x
             (forward) towards +z (up); push_duration [s]. The push acts at the trunk CoM.
@@ -113,14 +115,14 @@ class LiveSettings:
     E_d: float | None = None
     alpha: float = 1.2
     energy: float = 824.0
-    swing_kp: float = 400.0
-    swing_kd: float = 40.0
-    trunk_kp: float = 400.0
-    trunk_kd: float = 40.0
-    swing_force_kp: float = 2000.0
-    swing_force_kd: float = 150.0
-    trunk_force_kp: float = 1500.0
-    trunk_force_kd: float = 150.0
+    swing_kp: float | None = None
+    swing_kd: float | None = None
+    trunk_kp: float | None = None
+    trunk_kd: float | None = None
+    swing_force_kp: float | None = None
+    swing_force_kd: float | None = None
+    trunk_force_kp: float | None = None
+    trunk_force_kd: float | None = None
     speed: float = 1.0
     push_force: float = 300.0
     push_angle: float = 0.0
@@ -135,17 +137,47 @@ class LiveSettings:
         checks.in_range("alpha", self.alpha, 0.0, math.pi / 2, unit="[rad]")
         checks.positive("energy", self.energy, "[J]")
         for name in GAINS:
-            checks.nonnegative(name, getattr(self, name))
+            if getattr(self, name) is not None:
+                checks.nonnegative(name, getattr(self, name))
         checks.in_range("speed", self.speed, 0.0, 10.0, unit="(real-time factor)")
         checks.nonnegative("push_force", self.push_force, "[N]")
         checks.finite("push_angle", self.push_angle)
         checks.positive("push_duration", self.push_duration, "[s]")
 
+    def gain(self, name: str) -> float:
+        """The gain `name` of `GAINS` in force: the set value, or the solver's default."""
+        value = getattr(self, name)
+        return solver_gains(self.solver)[name] if value is None else float(value)
+
     def walking_params(self) -> dict[str, Any]:
-        """The WalkingParams fields these settings set."""
-        return {"solver": self.solver, "k_E": self.k_E, "E_d": self.E_d} | {
-            name: getattr(self, name) for name in GAINS
-        }
+        """The WalkingParams fields these settings set (gains only where set)."""
+        gains = {name: getattr(self, name) for name in GAINS if getattr(self, name) is not None}
+        return {"solver": self.solver, "k_E": self.k_E, "E_d": self.E_d} | gains
+
+
+#: the gains of WalkingParams' field defaults (the posture fallback's, without pinocchio)
+_DEFAULT_GAINS = {
+    "swing_kp": 400.0,
+    "swing_kd": 40.0,
+    "trunk_kp": 400.0,
+    "trunk_kd": 40.0,
+    "swing_force_kp": 2000.0,
+    "swing_force_kd": 150.0,
+    "trunk_force_kp": 1500.0,
+    "trunk_force_kd": 150.0,
+}
+
+
+@functools.cache
+def solver_gains(solver: str) -> dict[str, float]:
+    """The `GAINS` of `WalkingParams.for_solver(solver)` (`_DEFAULT_GAINS` if the walking
+    controller cannot run here)."""
+    if not walking_available():
+        return dict(_DEFAULT_GAINS)
+    from wbc.tasks.walking import WalkingParams
+
+    params = WalkingParams.for_solver(solver)
+    return {name: float(getattr(params, name)) for name in GAINS}
 
 
 # ------------------------------------------------------------------------ controllers
@@ -207,7 +239,7 @@ def _gait(alpha: float, energy: float):
 
 def fallback_controller(settings: LiveSettings, gait: Any = None) -> PostureController:
     """`PostureController` with the settings' trunk gains (a `controller_factory`)."""
-    return PostureController(kp=settings.trunk_kp, kd=settings.trunk_kd)
+    return PostureController(kp=settings.gain("trunk_kp"), kd=settings.gain("trunk_kd"))
 
 
 def build_controller(settings: LiveSettings, gait: Any = None) -> Any:
@@ -234,7 +266,7 @@ def build_controller(settings: LiveSettings, gait: Any = None) -> Any:
 def _configure(controller: Any, s: LiveSettings) -> None:
     """Apply the live-changeable settings (gains, k_E, E_d) to a running controller."""
     if isinstance(controller, PostureController):
-        controller.kp, controller.kd = s.trunk_kp, s.trunk_kd
+        controller.kp, controller.kd = s.gain("trunk_kp"), s.gain("trunk_kd")
         return
     # WalkingController has no setter for these yet; its tasks read them at every tick.
     energy = controller.energy
@@ -242,7 +274,7 @@ def _configure(controller: Any, s: LiveSettings) -> None:
     energy.settings = dataclasses.replace(energy.settings, k_E=s.k_E, E_d=E_d)
     for task, role in ((controller.swing, "swing"), (controller.trunk, "trunk")):
         for gain in ("kp", "kd", "force_kp", "force_kd"):
-            setattr(task, gain, getattr(s, f"{role}_{gain}"))
+            setattr(task, gain, s.gain(f"{role}_{gain}"))
     params = s.walking_params()
     params.pop("solver")  # the solver changes only with the stacks (`_switch_solver`)
     controller.params = controller.params.with_(**params)
@@ -477,9 +509,12 @@ class LiveSession:
 
     def _apply(self, changes: dict[str, Any]) -> None:
         self.settings = dataclasses.replace(self.settings, **changes)
-        _configure(self.controller, self.settings)
-        if self._solver_pending():
+        if self._solver_pending():  # until then the running solver keeps its own defaults
+            current = dataclasses.replace(self.settings, solver=_solver_of(self.controller))
+            _configure(self.controller, current)
             self.notice = f"solver {self.settings.solver!r} applies at the next touchdown"
+        else:
+            _configure(self.controller, self.settings)
 
     def _solver_pending(self) -> bool:
         current = _solver_of(self.controller)
@@ -799,8 +834,11 @@ class ControlPanel:
             self._slider("alpha", "alpha [rad]", 1.0, 1.4, 0.01, s.alpha)
             self._slider("energy", "energy [J]", 790.0, 900.0, 1.0, s.energy)
         with gui.add_folder("Gains", expand_by_default=False):
-            for name, (label, hi) in GAINS.items():
-                self._slider(name, label, 0.0, hi, hi / 200, getattr(s, name))
+            self._gains = {
+                name: self._slider(name, label, 0.0, hi, hi / 200, s.gain(name), gain=True)
+                for name, (label, hi) in GAINS.items()
+            }
+            self._shown_solver = s.solver
         self.pause.on_click(lambda _: session.pause(None))
         self.step.on_click(lambda _: session.step_once())
         self.reset.on_click(lambda _: session.reset())
@@ -816,17 +854,35 @@ class ControlPanel:
             self.session.submit(lambda: setattr(self.session, "notice", message))
 
     def _slider(
-        self, field: str, label: str, lo: float, hi: float, step: float, value: float
+        self,
+        field: str,
+        label: str,
+        lo: float,
+        hi: float,
+        step: float,
+        value: float,
+        gain: bool = False,
     ) -> viser.GuiSliderHandle:
-        """A slider that sets the settings' `field`."""
+        """A slider that sets the settings' `field` (a gain only when moved off the value
+        in force, so that showing a new solver's defaults does not fix them)."""
         value = min(max(float(value), lo), hi)
         handle = self._gui.add_slider(label, min=lo, max=hi, step=step, initial_value=value)
-        handle.on_update(lambda _: self._set(**{field: float(handle.value)}))
+
+        def changed(_: Any) -> None:
+            if not gain or float(handle.value) != self.session.settings.gain(field):
+                self._set(**{field: float(handle.value)})
+
+        handle.on_update(changed)
         return handle
 
     def update(self, snap: Snapshot, fps: float, rtf: float, behind: bool) -> None:
-        """Refresh the readout and the buttons' states."""
+        """Refresh the readout and the buttons' states (and the gains after a solver
+        change: unset ones now show the new solver's defaults)."""
         s = self.session.settings
+        if s.solver != self._shown_solver:
+            self._shown_solver = s.solver
+            for name, handle in self._gains.items():
+                handle.value = min(max(s.gain(name), handle.min), handle.max)
         self.pause.label = "Resume" if snap.paused else "Pause"
         self.step.disabled = not snap.paused
         self.reset.color = "red" if snap.ended else None

@@ -371,6 +371,8 @@ class OrientationTask(_TrackingTask):
         # a slice of the angular rows, else a product.
         self._P = np.vstack((np.cross(n, u), u))
         self._axis = _unit("frame_axis", frame_axis)
+        # P R a = K vec(R), K_(i, 3j+k) = P_ij a_k: one product per tick instead of two
+        self._K = (self._P[:, :, None] * self._axis[None, None, :]).reshape(2, 9)
         self._row = np.concatenate((np.zeros(3), n))[None, :]
         i = int(np.argmax(np.abs(n)))
         self._slice = slice(3 + i, 4 + i) if abs(n[i]) == 1.0 else None
@@ -381,16 +383,16 @@ class OrientationTask(_TrackingTask):
 
     def angle(self, state: State) -> float:
         """The frame's current angle theta [rad] in (-pi, pi]."""
-        c = self._P @ (state.frame(self.frame).rot @ self._axis)
-        return math.atan2(c[0], c[1])
+        w, u = (self._K @ state.frame(self.frame).rot.reshape(9)).tolist()
+        return math.atan2(w, u)
 
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         f = state.frame(self.frame)
-        c = self._P @ (f.rot @ self._axis)
         if self._target is None:
             e = self._zero
         else:
-            d = math.atan2(c[0], c[1]) - self._target[0]
+            w, u = (self._K @ f.rot.reshape(9)).tolist()
+            d = math.atan2(w, u) - self._target[0]
             e = np.array([(d + math.pi) % (2.0 * math.pi) - math.pi])
         sl = self._slice
         if sl is None:

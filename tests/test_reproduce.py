@@ -133,3 +133,26 @@ def test_pool_runs_in_parallel_and_the_energy_law_has_rate_k_E(tmp_path):
     # fl realizes the template's CoM acceleration, so dE/dt = k_E (E_d - E), eq. (15)
     assert R.energy_rate(runs["fl_kE10"].result) == pytest.approx(10.0, rel=0.15)
     assert R.energy_rate(runs["fl"].result) == pytest.approx(5.0, rel=0.15)
+
+
+def test_violations_leave_out_the_held_touchdown_sample():
+    """A one-sample pull in the control period of a touchdown is the held single-support
+    torque, reported apart; other episodes count."""
+    from types import SimpleNamespace
+
+    from wbc.apps.reproduce import violations
+    from wbc.sim.hybrid import Event, EventKind
+
+    events = {
+        EventKind.TOUCHDOWN: [Event(EventKind.TOUCHDOWN, 0.14515)],
+        EventKind.UNILATERAL_VIOLATION: [
+            Event(EventKind.UNILATERAL_VIOLATION, 0.1452, {"samples": 1, "peak": 300.0}),
+            Event(EventKind.UNILATERAL_VIOLATION, 0.2, {"samples": 3, "peak": 5.0}),
+            Event(EventKind.UNILATERAL_VIOLATION, 0.3, {"samples": 1, "peak": 1e-9}),
+        ],
+    }
+    log = SimpleNamespace(meta={"config": {"control_period": 1e-4}}, events_of=events.get)
+    result = SimpleNamespace(log=log)
+    duration, peak = violations(result)
+    assert duration == pytest.approx(3e-4) and peak == 5.0
+    assert violations(result, held=True) == (pytest.approx(1e-4), 300.0)

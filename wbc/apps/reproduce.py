@@ -283,18 +283,33 @@ def mean_gait(result: WalkResult, last: int = LAST) -> dict[str, float]:
 
 
 def violations(
-    result: WalkResult, kind: EventKind = EventKind.UNILATERAL_VIOLATION, tol: float = FORCE_TOL
+    result: WalkResult,
+    kind: EventKind = EventKind.UNILATERAL_VIOLATION,
+    tol: float = FORCE_TOL,
+    held: bool = False,
 ) -> tuple[float, float]:
     """Duration [s] and peak [N] of the plant's violation episodes of one kind.
 
     Uses the plant's own episodes (`wbc.sim.hybrid.EventKind`): a pulling contact
     (UNILATERAL_VIOLATION, peak = the pull) or a force outside the friction cone
     (FRICTION_VIOLATION, peak = the excess). Episodes whose peak is at most `tol`
-    [N] are round-off of the constrained solve and are left out.
+    [N] are round-off of the constrained solve and are left out. So are (unless
+    `held`, which selects only them) the one-sample episodes of a touchdown's control
+    period: its torque was computed for single support and is held (zero-order hold)
+    after the impact, before the controller sees the new contact.
     """
     log = result.log
     dt = log.meta.get("config", {}).get("control_period") or float(np.median(np.diff(log.t)))
-    episodes = [e for e in log.events_of(kind) if e.details["peak"] > tol]
+    touchdowns = [e.t for e in log.events_of(EventKind.TOUCHDOWN)]
+
+    def in_touchdown_period(e) -> bool:
+        return int(e.details["samples"]) == 1 and any(0.0 <= e.t - t < dt for t in touchdowns)
+
+    episodes = [
+        e
+        for e in log.events_of(kind)
+        if e.details["peak"] > tol and in_touchdown_period(e) == held
+    ]
     peak = max((float(e.details["peak"]) for e in episodes), default=0.0)
     return dt * sum(int(e.details["samples"]) for e in episodes), peak
 
@@ -565,14 +580,15 @@ def _report(
         " the ankle torque would need from a real foot. A negative normal force means"
         " the plant let the contact pull (it does not end the run)."
     )
-    qp = [r.name for r in ok if r.params.solver in ("wqp", "hqp")]
-    qp_pulls = [n for n in qp if violations(next(r for r in ok if r.name == n).result)[0] > 0]
-    if qp_pulls:
+    held = {r.name: violations(r.result, held=True)[1] for r in ok}
+    if any(held.values()):
         s.append(
-            f"{', '.join(qp_pulls)} constrain f_n >= 0 and the friction cone in their QP, yet"
-            " the plant measured the violations above: they fall in the control period of"
-            " each touchdown, over which the torque computed for single support is held"
-            " (zero-order hold), before the controller sees the new contact."
+            " The violation rows leave out the control period of each touchdown, over which"
+            " the torque computed for single support is held (zero-order hold) after the"
+            " impact, before the controller sees the new contact; the plant measured pulls"
+            " of up to "
+            + ", ".join(f"{p:.0f} N ({n})" for n, p in held.items() if p)
+            + " in those 0.1 ms samples."
         )
 
     # --- Fig. 6

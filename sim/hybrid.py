@@ -840,7 +840,9 @@ class HybridSimulator:
             **details,
         )
 
-    def _touchdown(self, residual: float) -> None:
+    def _land_swing_foot(self, residual: float) -> dict[str, Any]:
+        """Put the swing foot on the ground where it is and apply the impact eq. (5)
+        (the front foot is then that point); returns the event details."""
         b = self.biped
         self._close_episodes()
         self._g = None
@@ -851,20 +853,22 @@ class HybridSimulator:
         b._front_leg_ik(self._q, self._fx, self._fz)  # moves the foot by ~residual
         v_plus, impulse, delta_e = b._impact(self._q, self._v)
         self._v[:] = v_plus
+        return {
+            "foot": self._front.tolist(),
+            "foot_velocity": foot_v.tolist(),
+            "impulse": impulse.tolist(),
+            "energy_loss": -delta_e,
+            "kinetic_before": ke,
+            "kinetic_after": b._kinetic(self._q, self._v),
+            "guard_residual": residual,
+        }
+
+    def _touchdown(self, residual: float) -> None:
+        details = self._land_swing_foot(residual)
         self._mode = Mode.DOUBLE
         self._complete(self._q, self._v)
         self._step += 1
-        self._event(
-            EventKind.TOUCHDOWN,
-            foot=self._front.tolist(),
-            foot_velocity=foot_v.tolist(),
-            impulse=impulse.tolist(),
-            energy_loss=-delta_e,
-            kinetic_before=ke,
-            kinetic_after=b._kinetic(self._q, self._v),
-            guard_residual=residual,
-            step=self._step,
-        )
+        self._event(EventKind.TOUCHDOWN, **details, step=self._step)
 
     def _behind_stance(self) -> bool:
         """Whether the swing foot is behind (x below) the stance foot."""
@@ -873,34 +877,15 @@ class HybridSimulator:
     def _recontact(self, residual: float) -> None:
         """The lifted rear foot lands again: impact eq. (5) on it, then the take-off is
         undone (`relabel` back, it is the stance foot again); `step` is unchanged."""
-        b = self.biped
-        self._close_episodes()
-        self._g = None
-        foot = self._stance + b._point_xz(b._sw, self._q)
-        foot_v = b._point_jacobian(b._sw, self._q) @ self._v
-        ke = b._kinetic(self._q, self._v)
-        rear = np.array([foot[0], self.terrain.height(foot[0])])
-        self._set_front(rear.copy())
-        b._front_leg_ik(self._q, self._fx, self._fz)  # moves the foot by ~residual
-        v_plus, impulse, delta_e = b._impact(self._q, self._v)
-        self._set_x(np.concatenate(relabel(self._q, v_plus)))
+        details = self._land_swing_foot(residual)
+        self._set_x(np.concatenate(relabel(self._q, self._v)))
         self._tau = relabel_torque(self._tau)  # the held torque, as at a forced take-off
-        front = self._stance
+        rear, front = self._front, self._stance
         self._stance = rear
-        rear.setflags(write=False)
         self._set_front(front.copy())
         self._mode = Mode.DOUBLE
         self._complete(self._q, self._v)
-        self._event(
-            EventKind.RECONTACT,
-            foot=rear.tolist(),
-            foot_velocity=foot_v.tolist(),
-            impulse=impulse.tolist(),
-            energy_loss=-delta_e,
-            kinetic_before=ke,
-            kinetic_after=b._kinetic(self._q, self._v),
-            guard_residual=residual,
-        )
+        self._event(EventKind.RECONTACT, **details)
 
     def _settle(self) -> None:
         """Instantaneous transitions at the current time: forced take-off, strict checks."""

@@ -97,6 +97,16 @@ class Level:
     projected: bool = True
 
 
+class _Rows:
+    """The level's rows of one of the stacked arrays of `StackEquations` (a view)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, lev: LevelEquations | None, owner: type | None = None) -> Any:
+        return self if lev is None else getattr(lev._all, self.name)[lev.rows]
+
+
 class LevelEquations:
     """One level's active tasks linearized at a State: a view into `StackEquations`.
 
@@ -105,7 +115,10 @@ class LevelEquations:
         tasks, weights: its active tasks and their stack weights, in insertion order.
         rows: its acceleration tasks' rows in the stack's arrays.
         torque: its torque-space tasks as (equation, stack weight, row weights).
+        J, bias, acc_ref, force_ref: those rows of the stacked arrays.
     """
+
+    J, bias, acc_ref, force_ref = _Rows(), _Rows(), _Rows(), _Rows()
 
     __slots__ = ("_all", "index", "projected", "rows", "tasks", "torque", "weights")
 
@@ -126,26 +139,6 @@ class LevelEquations:
     def dim(self) -> int:
         """Number of acceleration-task rows."""
         return self.rows.stop - self.rows.start
-
-    @property
-    def J(self) -> np.ndarray:
-        """Stacked Jacobian of the level's acceleration tasks (dim, nv)."""
-        return self._all.J[self.rows]
-
-    @property
-    def bias(self) -> np.ndarray:
-        """Stacked Jdot v (dim,)."""
-        return self._all.bias[self.rows]
-
-    @property
-    def acc_ref(self) -> np.ndarray:
-        """Stacked desired task accelerations (dim,)."""
-        return self._all.acc_ref[self.rows]
-
-    @property
-    def force_ref(self) -> np.ndarray:
-        """Stacked desired task forces (dim,)."""
-        return self._all.force_ref[self.rows]
 
     @property
     def row_weights(self) -> np.ndarray | float:

@@ -297,12 +297,25 @@ def test_cli_plan_options_reach_the_plan_and_are_checked(capsys):
     from wbc.commands.robustness import _plan_changes
 
     ns = argparse.Namespace(
-        steps="12", phases=["mid_ss"], levels=["-0.1", "0.1"], delays=["1", "3"], terrain=None
+        steps="12",
+        phases=["mid_ss"],
+        fields=["trunk_mass"],
+        levels=["-0.1", "0.1"],
+        delays=["1", "3"],
+        terrain=None,
     )
     changes = _plan_changes(ns)
-    assert changes == {"steps": 12, "phases": ("mid_ss",), "levels": (-0.1, 0.1), "delays": (1, 3)}
+    assert changes == {
+        "steps": 12,
+        "phases": ("mid_ss",),
+        "mismatch": ("trunk_mass",),
+        "levels": (-0.1, 0.1),
+        "delays": (1, 3),
+    }
     R.StudyPlan(**changes)  # a valid plan
     with pytest.raises(InvalidParameterError, match="--steps must be a whole number"):
         _plan_changes(argparse.Namespace(**{**vars(ns), "steps": "2.5"}))
     assert main(["robustness", "--phases", "sideways", "--solver", "fl"]) == 2
     assert "sideways" in capsys.readouterr().err
+    assert main(["robustness", "--fields", "wing_mass", "--solver", "fl"]) == 2
+    assert "wing_mass" in capsys.readouterr().err

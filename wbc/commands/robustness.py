@@ -14,9 +14,10 @@ measurement): 2-step runs, pushes at mid single support only with 2 runs per
 bisection and 1 touchdown required after, the trunk mass at +-20 % only, one noise
 level, a 5-period delay, +-2 cm of ground.
 ``--ground-tolerance M`` sets the plant's `SimConfig.ground_tolerance` [m] for every run.
-``--steps N``, ``--phases P ...``, ``--levels L ...`` (relative mismatch levels, e.g.
--0.1 0.1), ``--delays K ...`` and ``--terrain H ...`` [m] replace those fields of the
-plan (`wbc.apps.robustness.StudyPlan`), for a cheaper or a finer study.
+``--steps N``, ``--phases P ...``, ``--fields F ...`` (the `BipedParams` fields of the
+mismatch section), ``--levels L ...`` (relative mismatch levels, e.g. -0.1 0.1),
+``--delays K ...`` and ``--terrain H ...`` [m] replace those fields of the plan
+(`wbc.apps.robustness.StudyPlan`), for a cheaper or a finer study.
 ``--soak N`` instead walks N steps per solver and compares the first and last 50.
 """
 
@@ -48,6 +49,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--soak", metavar="N", help="soak test: walk N steps per solver")
     parser.add_argument("--steps", metavar="N", help="steps of the mismatch/noise/delay runs")
     parser.add_argument("--phases", nargs="+", metavar="P", help="push phases (default all)")
+    parser.add_argument("--fields", nargs="+", metavar="F", help="mismatched model fields")
     parser.add_argument(
         "--levels", nargs="+", metavar="L", help="relative mismatch levels (e.g. -0.1 0.1)"
     )
@@ -110,6 +112,8 @@ def _plan_changes(args: argparse.Namespace) -> dict:
         changes["steps"] = count("--steps", args.steps)
     if args.phases:
         changes["phases"] = tuple(args.phases)
+    if args.fields:
+        changes["mismatch"] = tuple(args.fields)
     if args.levels:
         changes["levels"] = tuple(checks.finite("--levels", x) for x in args.levels)
     if args.delays:

@@ -583,7 +583,7 @@ def _report(
     held = {r.name: violations(r.result, held=True)[1] for r in ok}
     if any(held.values()):
         s.append(
-            " The violation rows leave out the control period of each touchdown, over which"
+            "The violation rows leave out the control period of each touchdown, over which"
             " the torque computed for single support is held (zero-order hold) after the"
             " impact, before the controller sees the new contact; the plant measured pulls"
             " of up to "

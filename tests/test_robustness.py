@@ -200,7 +200,7 @@ def test_one_tiny_pushed_and_delayed_run(gait):
     case = R.Case("fl", 1, push=(0.35, 2.0), delay=1, noise=(1e-4, 1e-3))
     rec = R.run_case(case, gait)
     assert rec["outcome"] == "ok", rec
-    assert rec["steps_completed"] == 2
+    assert rec["steps_completed"] == 2 and rec["end"] == {"outcome": "ok"}
     assert R.walked(rec, 2)
     assert np.isfinite(rec["sim_time"])
 

@@ -280,6 +280,8 @@ def run_case(case: Case, gait: SlipGait) -> dict[str, Any]:
         "touchdowns": [(e.t, e.details["foot"][0]) for e in r.log.events_of(EventKind.TOUCHDOWN)],
         "takeoffs": [e.t for e in r.log.events_of(EventKind.TAKEOFF)],
         "recontacts": len(r.log.events_of(EventKind.RECONTACT)),
+        # how the run ended: the plant's guard, or the controller's error message
+        "end": {k: v for e in r.log.events_of(EventKind.END) for k, v in e.details.items()},
         "steps": [{k: getattr(s, k) for k in _STEP_KEYS} for s in r.steps],
     }
 
@@ -666,7 +668,9 @@ def _run_text(e: dict[str, Any]) -> str:
     cell = f"{min(e['steps_completed'], e['required'])}/{e['required']}"
     rc = f", {e['recontacts']} re-contacts" if e.get("recontacts") else ""
     if not walked(e, e["required"]):
-        return f"{cell} {e['outcome']}{rc}"
+        end = e.get("end") or {}
+        why = end.get("error") or end.get("guard")  # the controller's error, the guard
+        return f"{cell} {e['outcome']}" + (f" ({why})" if why else "") + rc
     s = e.get("shift")
     return cell + (f", {s['z'] * 1e3:+.1f} mm, {s['theta'] * 1e3:+.1f} mrad" if s else "") + rc
 

@@ -306,9 +306,7 @@ def violations(
         return int(e.details["samples"]) == 1 and any(0.0 <= e.t - t < dt for t in touchdowns)
 
     episodes = [
-        e
-        for e in log.events_of(kind)
-        if e.details["peak"] > tol and in_touchdown_period(e) == held
+        e for e in log.events_of(kind) if e.details["peak"] > tol and in_touchdown_period(e) == held
     ]
     peak = max((float(e.details["peak"]) for e in episodes), default=0.0)
     return dt * sum(int(e.details["samples"]) for e in episodes), peak

@@ -369,10 +369,10 @@ class OrientationTask(_TrackingTask):
         # theta = atan2(w^T R a, u^T R a) = atan2(P[0] R a, P[1] R a); rows over the
         # 6-D (linear, angular) Jacobian pick n^T omega: for n = +-e_i (planar robots)
         # a slice of the angular rows, else a product.
-        self._P = np.vstack((np.cross(n, u), u))
-        self._axis = _unit("frame_axis", frame_axis)
+        P = np.vstack((np.cross(n, u), u))
+        a = _unit("frame_axis", frame_axis)
         # P R a = K vec(R), K_(i, 3j+k) = P_ij a_k: one product per tick instead of two
-        self._K = (self._P[:, :, None] * self._axis[None, None, :]).reshape(2, 9)
+        self._K = (P[:, :, None] * a[None, None, :]).reshape(2, 9)
         self._row = np.concatenate((np.zeros(3), n))[None, :]
         i = int(np.argmax(np.abs(n)))
         self._slice = slice(3 + i, 4 + i) if abs(n[i]) == 1.0 else None

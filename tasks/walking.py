@@ -68,6 +68,7 @@ from wbc.sim.slip import EnergyControl, SlipParams, simulate, spring_force, vlo_
 from wbc.sim.slip_poincare import FixedPoint, find_fixed_points
 from wbc.solvers import get_solver
 from wbc.stack import Stack
+from wbc.task import PD_GAINS
 from wbc.tasks.energy import EnergyController
 from wbc.tasks.singularity import SingularityAvoidanceTask
 from wbc.tasks.slip_com import SlipComTask
@@ -398,24 +399,18 @@ class WalkingController:
         self.energy.settings = EnergyControl(
             k_E=p.k_E, E_d=self.slip.E if p.E_d is None else p.E_d, v_min=self.energy.settings.v_min
         )
-        sw = self.swing
-        sw.kp, sw.kd, sw.force_kp, sw.force_kd = (
-            p.swing_kp,
-            p.swing_kd,
-            p.swing_force_kp,
-            p.swing_force_kd,
-        )
-        sw.clearance, sw.via_phase = p.clearance, p.via_phase
-        tr = self.trunk
-        tr.kp, tr.kd, tr.force_kp, tr.force_kd = (
-            p.trunk_kp,
-            p.trunk_kd,
-            p.trunk_force_kp,
-            p.trunk_force_kd,
-        )
-        tr.set_reference(p.trunk_angle)
+        roles = {
+            self.swing: "swing",
+            self.trunk: "trunk",
+            self.sa_stance: "sa",
+            self.sa_swing: "sa",
+        }
+        for task, role in roles.items():  # params.<role>_kp etc.
+            for gain in PD_GAINS:
+                setattr(task, gain, getattr(p, f"{role}_{gain}"))
+        self.swing.clearance, self.swing.via_phase = p.clearance, p.via_phase
+        self.trunk.set_reference(p.trunk_angle)
         for t in (self.sa_stance, self.sa_swing):
-            t.kp, t.kd, t.force_kp, t.force_kd = p.sa_kp, p.sa_kd, p.sa_force_kp, p.sa_force_kd
             t.m0 = p.m0
         weights = np.ones(self.robot.nv)
         weights[0] = p.ankle_weight

@@ -40,7 +40,7 @@ from wbc import checks
 from wbc.constraints import Constraint, build_constraint
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.model import State
-from wbc.task import _EPOCH, Task, TaskEquation
+from wbc.task import _EPOCH, PD_GAINS, Task, TaskEquation
 
 T = TypeVar("T", bound=type)
 
@@ -184,7 +184,7 @@ class _Layout:
                 custom = type(task).compute is not Task.compute
                 self.acc.append((task, slice(m, m + task.dim), custom))
                 m += task.dim
-                for out, gain in zip((kp, kd, fkp, fkd), _GAINS, strict=True):
+                for out, gain in zip((kp, kd, fkp, fkd), PD_GAINS, strict=True):
                     out.append(np.zeros(task.dim) if custom else getattr(task, gain))
                 rw = task.weights
                 w.append(np.full(task.dim, weight) if rw is None else weight * np.asarray(rw))
@@ -199,9 +199,6 @@ class _Layout:
         weights_ = cat(w)
         # uniform weights are one float: the solvers then skip a product
         self.row_weights = float(weights_[0]) if m and np.all(weights_ == weights_[0]) else weights_
-
-
-_GAINS = ("kp", "kd", "force_kp", "force_kd")
 
 
 def _ro(a: np.ndarray) -> np.ndarray:
@@ -424,7 +421,7 @@ class Stack:
         """Linearize every active task at `state` (`StackEquations`; empty levels dropped).
 
         The layout (rows, stacked gains and weights) is cached per set of active tasks;
-        a change of a task's gains or weights (`wbc.task.layout_epoch`) or of the stack
+        a change of a task's gains or weights (`wbc.task._EPOCH`) or of the stack
         rebuilds it.
         """
         toggling = self._toggling

@@ -30,14 +30,12 @@ from wbc.model import State
 
 SPACES = ("acceleration", "torque")
 
+#: the PD gains every task has (`Task` attributes)
+PD_GAINS = ("kp", "kd", "force_kp", "force_kd")
+
 #: bumped by every change of a task's gains or row weights, so that a `Stack` can cache
 #: its per-row gains and weights and still see such changes (one int compare per tick)
 _EPOCH = [0]
-
-
-def layout_epoch() -> int:
-    """The counter of gain and row-weight changes (see `_EPOCH`)."""
-    return _EPOCH[0]
 
 
 class TaskEquation:

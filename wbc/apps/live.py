@@ -56,6 +56,7 @@ from wbc.sim.hybrid import (
     SimState,
 )
 from wbc.sim.slip import SlipParams, slip_energy
+from wbc.task import PD_GAINS
 
 __all__ = [
     "GAINS",
@@ -273,7 +274,7 @@ def _configure(controller: Any, s: LiveSettings) -> None:
     E_d = controller.slip.E if s.E_d is None else s.E_d
     energy.settings = dataclasses.replace(energy.settings, k_E=s.k_E, E_d=E_d)
     for task, role in ((controller.swing, "swing"), (controller.trunk, "trunk")):
-        for gain in ("kp", "kd", "force_kp", "force_kd"):
+        for gain in PD_GAINS:
             setattr(task, gain, s.gain(f"{role}_{gain}"))
     params = s.walking_params()
     params.pop("solver")  # the solver changes only with the stacks (`_switch_solver`)

@@ -64,8 +64,26 @@ def _axes(axes: Sequence[int]) -> tuple[int, ...]:
     return tuple(sorted(axes))
 
 
+class _Target:
+    """A validated target (k,) of a tracking task (`_optional`), or None: `target` p_d
+    (None: no position error), `target_vel` v_d and `target_acc` a_d (None: 0)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name, self.attr = name, "_" + name
+
+    def __get__(self, task: _TrackingTask | None, owner: type | None = None) -> object:
+        return self if task is None else getattr(task, self.attr)
+
+    def __set__(self, task: _TrackingTask, value: object) -> None:
+        setattr(task, self.attr, _optional(self.name, value, task.dim))
+
+
 class _TrackingTask(Task):
-    """Shared target handling (module docstring) of the position-like tasks."""
+    """Shared target handling (module docstring) of the position-like tasks.
+
+    Attributes:
+        target, target_vel, target_acc: p_d, v_d, a_d (k,) or None (`_Target`).
+    """
 
     def __init__(
         self,
@@ -86,32 +104,7 @@ class _TrackingTask(Task):
         if self.weights is not None and np.any(self.weights < 0):
             raise InvalidParameterError(f"weights must be >= 0, got {weights!r}")
 
-    @property
-    def target(self) -> np.ndarray | None:
-        """Target position p_d (k,), or None for no position error."""
-        return self._target
-
-    @target.setter
-    def target(self, value: object) -> None:
-        self._target = _optional("target", value, self.dim)
-
-    @property
-    def target_vel(self) -> np.ndarray | None:
-        """Target velocity v_d (k,), or None for 0."""
-        return self._target_vel
-
-    @target_vel.setter
-    def target_vel(self, value: object) -> None:
-        self._target_vel = _optional("target_vel", value, self.dim)
-
-    @property
-    def target_acc(self) -> np.ndarray | None:
-        """Target acceleration a_d (k,), or None for 0."""
-        return self._target_acc
-
-    @target_acc.setter
-    def target_acc(self, value: object) -> None:
-        self._target_acc = _optional("target_acc", value, self.dim)
+    target, target_vel, target_acc = _Target(), _Target(), _Target()
 
     def error(self, value: np.ndarray) -> np.ndarray:
         """e = value - target (no error without a target)."""

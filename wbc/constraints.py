@@ -25,47 +25,17 @@ through its force map. A custom constraint needs only `rows`.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping, Sequence
-from typing import Any, NamedTuple, TypeVar
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.model import Contact, State
+from wbc.registry import TypeRegistry
 
-T = TypeVar("T", bound=type)
 Rows = tuple[np.ndarray, np.ndarray, np.ndarray]
-
-_CONSTRAINT_TYPES: dict[str, type[Constraint]] = {}
-
-
-def register_constraint(type_name: str) -> Callable[[T], T]:
-    """Class decorator registering a Constraint subclass under `type_name`."""
-
-    def decorate(cls: T) -> T:
-        _CONSTRAINT_TYPES[type_name] = cls
-        cls.type_name = type_name
-        return cls
-
-    return decorate
-
-
-def constraint_types() -> list[str]:
-    """Names of the registered constraint types."""
-    return sorted(_CONSTRAINT_TYPES)
-
-
-def build_constraint(spec: Mapping[str, Any]) -> Constraint:
-    """A constraint from a dict ``{"type": ..., **constructor arguments}``."""
-    spec = dict(spec)
-    type_name = spec.pop("type", None)
-    if type_name not in _CONSTRAINT_TYPES:
-        raise UnknownNameError("constraint type", str(type_name), constraint_types())
-    try:
-        return _CONSTRAINT_TYPES[type_name](**spec)
-    except TypeError as exc:
-        raise InvalidParameterError(f"constraint type {type_name!r}: {exc}") from None
 
 
 class AffineRows(NamedTuple):
@@ -115,6 +85,15 @@ class Constraint:
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"
+
+
+_TYPES = TypeRegistry("constraint type", Constraint, attr="type_name")
+#: class decorator registering a Constraint subclass under a type name
+register_constraint = _TYPES.register
+#: names of the registered constraint types
+constraint_types = _TYPES.names
+#: a constraint from a dict ``{"type": ..., **constructor arguments}``
+build_constraint = _TYPES.build
 
 
 def _evaluate(blk: AffineRows, state: State) -> Rows:

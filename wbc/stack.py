@@ -30,9 +30,9 @@ How the solvers read a stack:
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
@@ -40,45 +40,16 @@ from wbc import checks
 from wbc.constraints import Constraint, build_constraint
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.model import State
+from wbc.registry import TypeRegistry
 from wbc.task import _EPOCH, PD_GAINS, Task, TaskEquation
 
-T = TypeVar("T", bound=type)
-
-_TASK_TYPES: dict[str, type[Task]] = {}
-
-
-def register_task(type_name: str) -> Callable[[T], T]:
-    """Class decorator registering a Task subclass under `type_name` for `from_dict`."""
-
-    def decorate(cls: T) -> T:
-        if not (isinstance(cls, type) and issubclass(cls, Task)):
-            raise InvalidParameterError(f"register_task({type_name!r}) needs a Task subclass")
-        known = _TASK_TYPES.get(type_name)
-        if known is not None and known is not cls:
-            raise InvalidParameterError(
-                f"task type {type_name!r} is already registered to {known.__qualname__}"
-            )
-        _TASK_TYPES[type_name] = cls
-        return cls
-
-    return decorate
-
-
-def task_types() -> list[str]:
-    """Names of the registered task types."""
-    return sorted(_TASK_TYPES)
-
-
-def build_task(spec: Mapping[str, Any]) -> Task:
-    """A task from a dict ``{"type": ..., **constructor arguments}``."""
-    spec = dict(spec)
-    type_name = spec.pop("type", None)
-    if type_name not in _TASK_TYPES:
-        raise UnknownNameError("task type", str(type_name), task_types())
-    try:
-        return _TASK_TYPES[type_name](**spec)
-    except TypeError as exc:  # wrong or missing keyword: say which task entry
-        raise InvalidParameterError(f"task type {type_name!r}: {exc}") from None
+_TYPES = TypeRegistry("task type", Task)
+#: class decorator registering a Task subclass under a type name for `from_dict`
+register_task = _TYPES.register
+#: names of the registered task types
+task_types = _TYPES.names
+#: a task from a dict ``{"type": ..., **constructor arguments}``
+build_task = _TYPES.build
 
 
 @dataclass(slots=True, eq=False)

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from wbc import checks
-from wbc.exceptions import InvalidParameterError
+from wbc.exceptions import InvalidParameterError, ShapeError
 from wbc.model import State, axis_selector
 from wbc.stack import register_task
 from wbc.task import Task, TaskEquation
@@ -43,7 +43,7 @@ def _optional(name: str, value: object, dim: int) -> np.ndarray | None:
     # Fast paths for what a control loop passes every tick: a float64 (dim,) array, or
     # a float for a 1-D task (the general path costs ~8 us).
     if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (dim,):
-        a = value.copy() if math.isfinite(value @ value) else checks.array(name, value, (dim,))
+        a = value.copy() if math.isfinite(value.dot(value)) else checks.array(name, value, (dim,))
     elif type(value) is float and dim == 1 and math.isfinite(value):
         a = np.array([value])
     else:
@@ -376,7 +376,7 @@ class OrientationTask(_TrackingTask):
 
     def angle(self, state: State) -> float:
         """The frame's current angle theta [rad] in (-pi, pi]."""
-        w, u = (self._K @ state.frame(self.frame).rot.reshape(9)).tolist()
+        w, u = self._K.dot(state.frame(self.frame).rot.reshape(9)).tolist()
         return math.atan2(w, u)
 
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -384,12 +384,12 @@ class OrientationTask(_TrackingTask):
         if self._target is None:
             e = self._zero
         else:
-            w, u = (self._K @ f.rot.reshape(9)).tolist()
+            w, u = self._K.dot(f.rot.reshape(9)).tolist()
             d = math.atan2(w, u) - self._target[0]
             e = np.array([(d + math.pi) % (2.0 * math.pi) - math.pi])
         sl = self._slice
         if sl is None:
-            return e, self._row @ f.J, self._row @ f.drift
+            return e, self._row.dot(f.J), self._row.dot(f.drift)
         if self._sign > 0:
             return e, f.J[sl], f.drift[sl]
         return e, -f.J[sl], -f.drift[sl]
@@ -449,7 +449,8 @@ class TorqueTask(Task):
     def compute(self, state: State) -> TaskEquation:
         """The constant torque-space equation (checked against the robot's na)."""
         if state.na != self.dim:
-            raise InvalidParameterError(
-                f"{self.name}: {self.dim} torques, but the robot has na = {state.na}"
+            raise ShapeError(
+                f"{self.name}: weights and target have {self.dim} entries, but the robot "
+                f"has na = {state.na} torques"
             )
         return self._eq

@@ -38,11 +38,12 @@ import numpy as np
 from wbc import checks
 from wbc.exceptions import InvalidParameterError
 from wbc.model import State
+from wbc.stack import register_task
 from wbc.task import Task
 from wbc.tasks.slip_com import PLANE, check_plane, plane_rows
 
 
-# REGISTRY (enable when register_task exists): @register_task("singularity_avoidance")
+@register_task("singularity_avoidance")
 class SingularityAvoidanceTask(Task):
     """Keep a 2-link planar leg's manipulability above m0, eq. (24)-(25).
 
@@ -98,12 +99,12 @@ class SingularityAvoidanceTask(Task):
         # a, b, their rates and Jdot v as floats (x, z): numpy costs ~1 us a call
         ax, az = (K.pos[p] - F.pos[p]).tolist()
         bx, bz = (H.pos[p] - K.pos[p]).tolist()
-        (vax, vaz), (vbx, vbz) = (J_a @ state.v).tolist(), (J_b @ state.v).tolist()
+        (vax, vaz), (vbx, vbz) = J_a.dot(state.v).tolist(), J_b.dot(state.v).tolist()
         dax, daz = (K.drift[p] - F.drift[p]).tolist()
         dbx, dbz = (H.drift[p] - K.drift[p]).tolist()
         c = ax * bz - az * bx  # a x b
         sign = self.knee_side if self.knee_side is not None else (1.0 if c >= 0.0 else -1.0)
-        J = np.array((bz, -bx)) @ J_a + np.array((-az, ax)) @ J_b  # da x b + a x db
+        J = np.array((bz, -bx)).dot(J_a) + np.array((-az, ax)).dot(J_b)  # da x b + a x db
         drift = (dax * bz - daz * bx) + 2.0 * (vax * vbz - vaz * vbx) + (ax * dbz - az * dbx)
         out = sign * c, sign * J, sign * drift
         self._last = (state, self.knee_side, out)

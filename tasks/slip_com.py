@@ -25,13 +25,15 @@ defined by this task's Jacobian.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from wbc.exceptions import InvalidParameterError
 from wbc.model import State
+from wbc.reduced import spd_solve
 from wbc.sim.slip import SlipParams, slip_acceleration
+from wbc.stack import register_task
 from wbc.task import Task
 from wbc.tasks.energy import EnergyController
 
@@ -135,13 +137,13 @@ def gravity_projection(
             return np.zeros(J.shape[0])
         J_G = state.J_com[rows]
         MinvJt = state.solve_M(J_G.T)
-        g = r - J_G.T @ np.linalg.solve(J_G @ MinvJt, MinvJt.T @ r)  # N_G^T g = N_G^T r
+        g = r - J_G.T.dot(spd_solve(J_G.dot(MinvJt), MinvJt.T.dot(r), "J_G M^-1 J_G^T"))  # N_G^T r
     elif mode != "dynamic":
         raise InvalidParameterError(
             f"gravity_projection must be one of {GRAVITY_PROJECTIONS}, got {mode!r}"
         )
     MinvJt = state.solve_M(J.T)
-    return np.linalg.solve(J @ MinvJt, MinvJt.T @ g)
+    return spd_solve(J.dot(MinvJt), MinvJt.T.dot(g), "J M^-1 J^T of the gravity projection")
 
 
 def _gravity_off_plane(state: State, rows: slice | list[int]) -> np.ndarray | None:
@@ -152,9 +154,9 @@ def _gravity_off_plane(state: State, rows: slice | list[int]) -> np.ndarray | No
     N_G^T J_G^T = 0 exactly, N_G^T g = N_G^T r: the two solves of the projection are
     needed only when r is more than round-off (measured: ~1e-16 relative).
     """
-    carried = state.mass * (state.J_com[rows].T @ state.gravity[rows])  # m J_G^T g0_G
+    carried = state.mass * state.J_com[rows].T.dot(state.gravity[rows])  # m J_G^T g0_G
     r = state.g + carried
-    return None if r @ r <= _ROUNDOFF**2 * (carried @ carried) else r
+    return None if r.dot(r) <= _ROUNDOFF**2 * carried.dot(carried) else r
 
 
 def check_gravity_projection(mode: str, subtree: Sequence[int]) -> tuple[str, tuple[int, ...]]:
@@ -171,7 +173,14 @@ def check_gravity_projection(mode: str, subtree: Sequence[int]) -> tuple[str, tu
     return mode, cols
 
 
-# REGISTRY (enable when register_task exists): @register_task("slip_com")
+def _from_mapping(cls: type, name: str, values: Mapping[str, float]) -> object:
+    try:
+        return cls(**values)
+    except TypeError as exc:  # an unknown or missing key
+        raise InvalidParameterError(f"{name}: {exc} (got {dict(values)!r})") from None
+
+
+@register_task("slip_com")
 class SlipComTask(Task):
     """CoM acceleration of the (energy-controlled) bipedal SLIP, eq. (17), (21), (22).
 
@@ -181,10 +190,11 @@ class SlipComTask(Task):
 
     Args:
         name: task name.
-        slip: SLIP parameters (k, l0, m, g); Table I by default. Its m should be the
-            robot's mass (80 kg for both in the paper): eq. (22) scales Delta g by it.
-        energy: energy controller giving Delta g, eq. (16); None (or k_E = 0) is the
-            pure SLIP.
+        slip: SLIP parameters (k, l0, m, g), or a dict of `SlipParams` fields (for
+            `Stack.from_dict`); Table I by default. Its m should be the robot's mass
+            (80 kg for both in the paper): eq. (22) scales Delta g by it.
+        energy: energy controller giving Delta g, eq. (16), or a dict of its arguments
+            (k_E, E_d, v_min); None (or k_E = 0) is the pure SLIP.
         plane: axes (horizontal, vertical) of the sagittal plane in 3-D vectors.
         stance_frame: frame of the fixed-base foot, used when the State's info has no
             ``feet_key``.
@@ -194,14 +204,18 @@ class SlipComTask(Task):
     def __init__(
         self,
         name: str = "slip_com",
-        slip: SlipParams | None = None,
-        energy: EnergyController | None = None,
+        slip: SlipParams | Mapping[str, float] | None = None,
+        energy: EnergyController | Mapping[str, float] | None = None,
         *,
         plane: Sequence[int] = PLANE,
         stance_frame: str = "stance_foot",
         feet_key: str = "slip_feet",
     ) -> None:
         super().__init__(name, 2)
+        if isinstance(slip, Mapping):
+            slip = _from_mapping(SlipParams, "slip", slip)
+        if isinstance(energy, Mapping):
+            energy = _from_mapping(EnergyController, "energy", energy)
         self.slip = slip if slip is not None else SlipParams()
         if energy is not None and not isinstance(energy, EnergyController):
             raise InvalidParameterError(f"energy must be an EnergyController, got {energy!r}")

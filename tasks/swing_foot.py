@@ -53,6 +53,7 @@ from scipy.interpolate import CubicSpline
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, WbcError
 from wbc.model import State
+from wbc.stack import register_task
 from wbc.task import Task
 from wbc.tasks.slip_com import (
     PLANE,
@@ -64,7 +65,7 @@ from wbc.tasks.slip_com import (
 )
 
 
-# REGISTRY (enable when register_task exists): @register_task("swing_foot")
+@register_task("swing_foot")
 class SwingFootTask(Task):
     """Virtual constraint xi = 0 of the swing foot relative to the CoM, eq. (13).
 
@@ -214,7 +215,7 @@ class SwingFootTask(Task):
         t = s - self._knots[i]
         t2 = t * t
         powers = ((t2 * t, t2, t, 1.0), (3.0 * t2, 2.0 * t, 1.0, 0.0), (6.0 * t, 2.0, 0.0, 0.0))
-        return np.array(powers) @ self._coeffs[i]
+        return np.array(powers).dot(self._coeffs[i])
 
     def _require_plan(self) -> None:
         if self._spline is None:
@@ -237,7 +238,7 @@ class SwingFootTask(Task):
         J_d = J_G - stance.J[p]
         # d = x_G - x_S, its rate and Jdot_d v as floats (x, z): numpy costs ~1 us a call
         dx, dz = (x_G - stance.pos[p]).tolist()
-        vx, vz = (J_d @ state.v).tolist()
+        vx, vz = J_d.dot(state.v).tolist()
         bx, bz = (b_G - stance.drift[p]).tolist()
         r2 = dx * dx + dz * dz
         # dbeta/dd = (-d_z, d_x) / r^2; beta_dd = cross(d, d_dd)/r^2 - 2 beta_dot (d.d_dot)/r^2

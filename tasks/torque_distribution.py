@@ -26,22 +26,20 @@ from collections.abc import Sequence
 import numpy as np
 
 from wbc import checks
-from wbc.exceptions import InvalidParameterError, ShapeError
-from wbc.model import State
-from wbc.task import Task, TaskEquation
+from wbc.stack import register_task
+from wbc.tasks.generic import TorqueTask
 
 
-# REGISTRY (enable when register_task exists): @register_task("torque_distribution")
-class TorqueDistributionTask(Task):
-    """Weights W and null-space torque tau_d of eq. (27) (module docstring: contract).
+@register_task("torque_distribution")
+class TorqueDistributionTask(TorqueTask):
+    """W and tau_d of eq. (27) (module docstring: contract): a `TorqueTask` with the
+    paper's default weights, under the paper's names.
 
     Args:
         name: task name.
         weights: diagonal of W (na,), each > 0 [1/(N m)^2, relative].
         tau_d: desired torques (na,) [N m]; default zeros.
     """
-
-    space = "torque"
 
     def __init__(
         self,
@@ -51,35 +49,20 @@ class TorqueDistributionTask(Task):
         tau_d: Sequence[float] | None = None,
     ) -> None:
         w = checks.array("weights", weights, (None,))
-        if w.size == 0 or np.any(w <= 0):
-            raise InvalidParameterError(f"weights must be non-empty and all > 0, got {weights!r}")
-        super().__init__(name, w.size)
-        self.weights = w
-        self._eye = np.eye(w.size)  # J, the same every tick (read-only, like Task._zero)
-        self._eye.flags.writeable = False
-        self.tau_d = np.zeros(w.size) if tau_d is None else checks.array("tau_d", tau_d, w.shape)
+        if tau_d is not None:
+            tau_d = checks.array("tau_d", tau_d, w.shape)
+        super().__init__(name, weights=w, target=tau_d)
+
+    @property
+    def tau_d(self) -> np.ndarray:
+        """tau_d (na,) [N m] (read-only; assign a new value to change it)."""
+        return self.target
+
+    @tau_d.setter
+    def tau_d(self, value: Sequence[float] | None) -> None:
+        self.target = value
 
     @property
     def W(self) -> np.ndarray:
         """The weight matrix diag(weights)."""
         return np.diag(self.weights)
-
-    def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        na = state.actuation.shape[1]
-        if na != self.dim:
-            raise ShapeError(f"{self.name}: weights have {self.dim} entries, the robot has {na}")
-        return self._zero, self._eye, self._zero
-
-    def compute(self, state: State) -> TaskEquation:
-        """The torque-space equation (no velocity terms: J selects torques, not q)."""
-        e, J, bias = self.residual(state)
-        tau_d = self.tau_d.copy()
-        return TaskEquation(
-            name=self.name,
-            J=J,
-            bias=bias,
-            acc_ref=tau_d,
-            force_ref=tau_d,
-            error=e,
-            space=self.space,
-        )

@@ -20,6 +20,7 @@ import numpy as np
 
 from wbc import checks
 from wbc.model import State
+from wbc.stack import register_task
 from wbc.task import Task
 from wbc.tasks.slip_com import (
     PLANE,
@@ -29,7 +30,7 @@ from wbc.tasks.slip_com import (
 )
 
 
-# REGISTRY (enable when register_task exists): @register_task("trunk_orientation")
+@register_task("trunk_orientation")
 class TrunkOrientationTask(Task):
     """Track a desired trunk angle theta_Td (default upright, pi/2).
 
@@ -98,7 +99,7 @@ class TrunkOrientationTask(Task):
             return last[2]
         f = state.frame(self.frame)
         e = (self.angle(state) - self.theta_d + math.pi) % (2.0 * math.pi) - math.pi
-        out = np.array([e]), (self._normal @ f.J[3:])[None, :], self._normal @ f.drift[3:, None]
+        out = np.array([e]), self._normal.dot(f.J[3:])[None, :], self._normal.dot(f.drift[3:, None])
         self._last = (state, self.theta_d, out)
         return out
 

@@ -61,6 +61,7 @@ from wbc import checks
 from wbc.constraints import FrictionCone, NormalForce, TorqueLimit
 from wbc.exceptions import InvalidParameterError, SimulationError, UnknownNameError
 from wbc.model import Contact, RobotModel
+from wbc.reduced import forward_dynamics
 from wbc.sim.biped import FRAMES, Biped, BipedParams, build_model, relabel
 from wbc.sim.clik import initial_state as clik_initial_state
 from wbc.sim.hybrid import ControlOutput, Mode, SimState
@@ -126,7 +127,7 @@ class SlipGait:
 
 def beta_rate(rel: np.ndarray, vel: np.ndarray) -> float:
     """d/dt of beta = atan2(z, x) for the stance foot -> CoM vector `rel` [rad/s]."""
-    return float((rel[0] * vel[1] - rel[1] * vel[0]) / (rel @ rel))
+    return float((rel[0] * vel[1] - rel[1] * vel[0]) / rel.dot(rel))
 
 
 def slip_gait(params: SlipParams | None = None, fixed_point: FixedPoint | None = None) -> SlipGait:
@@ -559,17 +560,10 @@ class WalkingController:
             tau = self._slip_distribution(state, tau, x, feet[1] if len(feet) > 1 else None)
         return state, tau, active
 
-    def _contact_force(self, state, tau: np.ndarray) -> np.ndarray:
-        """Front-foot force lambda(tau) = -(Jc M^-1 Jc^T)^-1 (Jc M^-1 (tau - h) + Jcdot v)."""
-        Jc = state.Jc
-        MinvJt = state.solve_M(Jc.T)
-        return -np.linalg.solve(Jc @ MinvJt, MinvJt.T @ (tau - state.h) + state.contact_drift)
-
     def _rear_normal_force(self, state, tau: np.ndarray, active) -> float:
         """Normal force on the rear (base) foot under tau: m a_G - m g0 - lambda [N]."""
-        lam = self._contact_force(state, tau)
-        qdd = state.solve_M(tau + state.Jc.T @ lam - state.h)
-        a_com = state.J_com[2] @ qdd + state.com_drift[2]
+        qdd, lam = forward_dynamics(state, tau)
+        a_com = state.J_com[2].dot(qdd) + state.com_drift[2]
         return float(state.mass * (a_com + self.slip.g) - lam[1])
 
     def _slip_distribution(self, state, tau0: np.ndarray, x, front) -> np.ndarray:
@@ -578,13 +572,14 @@ class WalkingController:
 
         Every torque tau0 + Jc^T mu yields the same motion, and the contact force
         lambda(tau0) - mu, where lambda(tau) = -(Jc M^-1 Jc^T)^-1 (Jc M^-1 (tau - h)
-        + Jcdot v). Choosing mu = lambda(tau0) - f_spring gives lambda = f_spring, which
-        never pulls (springs only push) and starts from zero at touchdown.
+        + Jcdot v) (`wbc.reduced.forward_dynamics`). Choosing mu = lambda(tau0) -
+        f_spring gives lambda = f_spring, which never pulls (springs only push) and
+        starts from zero at touchdown.
         """
         f_ref = np.zeros(2)
         if front is not None and float(np.linalg.norm(x - front)) < self.slip.l0:
             f_ref = spring_force(self.slip, x, front)
-        return tau0 + state.Jc.T @ (self._contact_force(state, tau0) - f_ref)
+        return tau0 + state.Jc.T.dot(forward_dynamics(state, tau0)[1] - f_ref)
 
     def _length(self, q: np.ndarray, foot: np.ndarray) -> float:
         """Virtual leg length from `foot` (model frame) to the CoM at q [m]."""

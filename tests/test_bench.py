@@ -39,6 +39,21 @@ def test_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
     assert "skipped" in out["simulator"] and "skipped" in out["walk"]
 
 
+def test_stages_split_the_step(capsys: pytest.CaptureFixture[str]) -> None:
+    out = json.loads(run_bench(capsys, "--samples", "3", "--no-sim", "--stages", "--json"))
+    stages = out["stages"]
+    assert set(stages) == {"fl", "nullspace", "wqp", "hqp"}
+    for name, phases in stages.items():
+        assert set(phases) == {"single", "double"}
+        for st in phases.values():
+            assert set(st) == set(bench.STAGES)
+            assert st["update"] > 0 and st["tasks"] > 0
+            # only the QP solvers call a backend
+            assert (st["backend"] > 0) == (name in ("wqp", "hqp"))
+    table = run_bench(capsys, "--samples", "2", "--no-sim", "--stages", "--solvers", "wqp")
+    assert "backend" in table and "stages of a step" in table
+
+
 def test_walk_real_time_factor(capsys: pytest.CaptureFixture[str]) -> None:
     out = bench.walk_rtf(["fl"], 0.02)
     assert out["fl"]["rtf"] > 0 and out["fl"]["outcome"] == "ok"

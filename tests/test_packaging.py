@@ -95,3 +95,17 @@ def test_wheel_console_script(wheel_env: Path) -> None:
     assert script.exists()
     out = subprocess.run([str(script), "--help"], check=True, capture_output=True, text=True)
     assert "slip" in out.stdout
+
+
+def test_readme_python_examples_run(capsys: pytest.CaptureFixture[str]) -> None:
+    """Every ```python block of the README runs, in order, in one namespace."""
+    import re
+
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    assert len(blocks) >= 2
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    printed = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
+    assert printed == ["wqp", "hqp", "nullspace"]
+    assert namespace["stack"].task("swing_foot").clearance == 0.05

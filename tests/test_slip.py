@@ -171,7 +171,8 @@ def test_trajectory_arrays_are_consistent(walk20):
     i = n // 3
     for leg in np.flatnonzero(in_contact[i]):
         fz = spring_force(P, r.x[i], r.feet[i, leg])[1]
-        assert r.grf_z[i, leg] == pytest.approx(fz, rel=1e-12)
+        # abs: at a touchdown sample the spring is at rest length and both are round-off
+        assert r.grf_z[i, leg] == pytest.approx(fz, rel=1e-12, abs=1e-9)
     # legs alternate: step k ends on leg (k + 1) % 2 ... via VLO states
     assert [s.vlo.leg for s in r.steps[:4]] == [1, 0, 1, 0]
     for s in r.steps:

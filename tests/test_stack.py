@@ -224,3 +224,102 @@ def test_batched_references_equal_each_tasks_own_and_follow_changes() -> None:
     eqs = stack.compute(state)
     assert eqs.J.shape[0] == 7 and [t.name for t in eqs[1].tasks][-1] == "sometimes"
     _assert_batched_equals_per_task(stack, state)
+
+
+# The paper's walking stack for `nullspace` in single support (as WalkingController
+# builds it), once from a dict (e.g. a parsed TOML file) and once in code.
+PAPER_CONFIG = {
+    "tasks": [
+        {
+            "type": "slip_com",
+            "slip": {"k": 16000.0, "alpha": 1.15},
+            "energy": {"k_E": 5.0, "E_d": 830.0},
+        },
+        {
+            "type": "singularity_avoidance",
+            "name": "sa_stance",
+            "m0": 0.06,
+            "level": 1,
+            "projected": False,
+        },
+        {
+            "type": "singularity_avoidance",
+            "name": "sa_swing",
+            "foot": "swing_foot",
+            "knee": "swing_knee_frame",
+            "level": 1,
+        },
+        {"type": "swing_foot", "alpha": 1.15, "beta_td": 1.15, "clearance": 0.07, "level": 2},
+        {"type": "trunk_orientation", "theta_d": 1.5, "kp": 300.0, "level": 2},
+        {"type": "torque_distribution", "weights": [5.0, 1.0, 1.0, 1.0, 1.0], "level": 2},
+    ]
+}
+
+
+def paper_code_stack() -> Stack:
+    from wbc.sim.slip import SlipParams
+    from wbc.tasks import (
+        EnergyController,
+        SingularityAvoidanceTask,
+        SlipComTask,
+        SwingFootTask,
+        TorqueDistributionTask,
+        TrunkOrientationTask,
+    )
+
+    slip = SlipParams(k=16000.0, alpha=1.15)
+    return (
+        Stack()
+        .add(SlipComTask(slip=slip, energy=EnergyController(5.0, 830.0)))
+        .add(SingularityAvoidanceTask("sa_stance", m0=0.06), 1, projected=False)
+        .add(SingularityAvoidanceTask("sa_swing", foot="swing_foot", knee="swing_knee_frame"), 1)
+        .add(SwingFootTask(alpha=1.15, beta_td=1.15, clearance=0.07), 2)
+        .add(TrunkOrientationTask(theta_d=1.5, kp=300.0), 2)
+        .add(TorqueDistributionTask(weights=(5.0, 1.0, 1.0, 1.0, 1.0)), 2)
+    )
+
+
+def test_paper_tasks_build_from_dicts() -> None:
+    from wbc.model import RobotModel
+    from wbc.sim import biped
+
+    from_dict, from_code = Stack.from_dict(PAPER_CONFIG), paper_code_stack()
+    assert from_dict.describe() == from_code.describe()
+    robot = RobotModel(biped.build_model(), frames=biped.FRAMES)
+    q = np.array([np.pi / 2 - 0.1, 0.3, np.pi + 0.2, -0.5, -0.1])
+    state = robot.update(q, np.array([-1.0, 0.3, 1.5, -1.0, 0.2]))
+    for stack in (from_dict, from_code):
+        stack.task("swing_foot").plan(np.array([-0.35, -0.93]), 2.0)
+    a, b = from_dict.compute(state), from_code.compute(state)
+    assert a.J.shape[0] >= 5  # CoM 2 + swing 2 + trunk 1 (+ SA rows when active)
+    for attr in ("J", "bias", "acc_ref", "force_ref"):
+        np.testing.assert_array_equal(getattr(a, attr), getattr(b, attr))
+    ns = get_solver("nullspace")
+    ta, tb = ns.solve(from_dict, state), ns.solve(from_code, state)
+    np.testing.assert_array_equal(ta.tau, tb.tau)
+    assert np.linalg.norm(ta.tau) > 1.0  # the law acts (not an empty stack)
+
+
+@pytest.mark.parametrize(
+    "entry, match",
+    [
+        ({"type": "slip_com", "slip": {"kk": 1.0}}, "slip"),
+        ({"type": "slip_com", "energy": {"k_E": 1.0}}, "energy"),
+        ({"type": "slip_com", "slip": {"k": -1.0}}, "k"),
+    ],
+)
+def test_paper_task_dicts_with_bad_values_raise(entry, match) -> None:
+    with pytest.raises(InvalidParameterError, match=match):
+        Stack.from_dict({"tasks": [entry]})
+
+
+def test_task_with_wrong_shapes_is_named() -> None:
+    class Short(Task):  # claims 2 rows, returns 1
+        def residual(self, state):
+            return np.zeros(1), np.zeros((1, state.nv)), np.zeros(1)
+
+    sc = biped_scenario(constraints=False)
+    state = sc.robot.update(*sc.states["single"][3])
+    stack = Stack().add(ComTask("com", axes=(0, 2))).add(Short("short", 2), level=1)
+    with pytest.raises(InvalidParameterError, match=r"'short' \(dim 2\) returned e \(1,\)"):
+        stack.compute(state)

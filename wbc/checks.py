@@ -65,3 +65,9 @@ def array(name: str, value: object, shape: Sequence[int | None]) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise InvalidParameterError(f"{name} must be finite, got {a!r}")
     return a
+
+
+def readonly(a: np.ndarray) -> np.ndarray:
+    """`a`, flagged read-only (for arrays that are cached and shared), returned."""
+    a.flags.writeable = False
+    return a

@@ -347,8 +347,8 @@ class _Plan:
         if self.base is not None:
             A, b = state.force_map(self.base)
             i = self.start
-            C[i:] += self.K @ A
-            Kb = self.K @ b
+            C[i:] += self.K.dot(A)
+            Kb = self.K.dot(b)
             lo[i:] -= Kb
             hi[i:] -= Kb
         if self.generic:

@@ -17,7 +17,7 @@ class InvalidParameterError(WbcError, ValueError):
     """A parameter is out of its valid range, non-finite or of the wrong type."""
 
 
-class ShapeError(WbcError, ValueError):
+class ShapeError(InvalidParameterError):
     """An array has the wrong shape."""
 
 

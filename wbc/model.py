@@ -47,7 +47,7 @@ _F64 = np.dtype(np.float64)
 @functools.cache
 def identity(n: int) -> np.ndarray:
     """The read-only n x n identity (cached: np.eye costs ~1 us per call)."""
-    return _readonly(np.eye(n))
+    return checks.readonly(np.eye(n))
 
 
 def axis_selector(axes: Sequence[int]) -> slice | np.ndarray:
@@ -161,7 +161,7 @@ class _ContactSet:
             sl = self.offsets[c.frame]
             A = np.zeros((c.dim, nx))
             A[:, nv + na + sl.start : nv + na + sl.stop] = np.eye(c.dim)
-            self.maps[c.frame] = (_readonly(A), _readonly(np.zeros(c.dim)))
+            self.maps[c.frame] = (checks.readonly(A), checks.readonly(np.zeros(c.dim)))
         # Base: F = m J_com qdd + m (Jcom_dot v - g) - E lambda on its axes, with E
         # mapping lambda onto the base axes; all but the J_com and drift terms constant.
         self.base_A0 = self.base_sel = self.base_mg = None
@@ -174,11 +174,6 @@ class _ContactSet:
             self.base_A0 = A
             self.base_sel = axis_selector(base.axes)
             self.base_mg = model.mass * model.gravity[self.base_sel]
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
-    return a
 
 
 @dataclass(slots=True, eq=False)
@@ -270,7 +265,7 @@ class State:
 
     def solve_M(self, b: np.ndarray) -> np.ndarray:
         """M^-1 b (uses the cached M^-1)."""
-        return self.Minv @ b
+        return self.Minv.dot(b)
 
     @property
     def contact_names(self) -> tuple[str, ...]:
@@ -452,7 +447,7 @@ class RobotModel:
         pin.computeAllTerms(model, data, q, v)
         M, nle, g, com, vcom, acom, Jcom = self._views
         # nle = C(q, v) v + g(q) is NaN or inf when an entry of q or v is (or overflows)
-        if not math.isfinite(nle @ nle):
+        if not math.isfinite(nle.dot(nle)):
             checks.array("q", q, (self.nq,))
             checks.array("v", v, (self.nv,))
             raise InvalidParameterError(f"the dynamics at q = {q}, v = {v} are not finite")

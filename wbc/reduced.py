@@ -71,10 +71,10 @@ def _contact_dynamics(state: State) -> ContactDynamics:
     Minv = state.Minv
     if not state.nk:
         return ContactDynamics(np.zeros((state.nv, 0)), np.zeros((0, 0)), Minv, np.zeros(state.nv))
-    MinvJcT = Minv @ state.Jc.T
-    Lc = spd_solve(state.Jc @ MinvJcT, identity(state.nk), "the contact Jacobian Jc M^-1 Jc^T")
-    B = MinvJcT @ Lc
-    return ContactDynamics(MinvJcT, Lc, Minv - B @ MinvJcT.T, -(B @ state.contact_drift))
+    MinvJcT = Minv.dot(state.Jc.T)
+    Lc = spd_solve(state.Jc.dot(MinvJcT), identity(state.nk), "the contact Jacobian Jc M^-1 Jc^T")
+    B = MinvJcT.dot(Lc)
+    return ContactDynamics(MinvJcT, Lc, Minv - B.dot(MinvJcT.T), -B.dot(state.contact_drift))
 
 
 def contact_dynamics(state: State) -> ContactDynamics:
@@ -92,11 +92,11 @@ def forward_dynamics(state: State, tau: np.ndarray) -> tuple[np.ndarray, np.ndar
     """
     cd = contact_dynamics(state)
     # na == nv means S = I (RobotModel allows no other square S)
-    f = (tau if state.na == state.nv else state.actuation @ tau) - state.h
-    qdd = cd.Mc_inv @ f + cd.qdd_c
+    f = (tau if state.na == state.nv else state.actuation.dot(tau)) - state.h
+    qdd = cd.Mc_inv.dot(f) + cd.qdd_c
     if not state.nk:
         return qdd, np.zeros(0)
-    lam = -(cd.Lc @ (state.contact_drift + state.Jc @ (state.Minv @ f)))
+    lam = -cd.Lc.dot(state.contact_drift + state.Jc.dot(state.Minv.dot(f)))
     return qdd, lam
 
 
@@ -207,6 +207,6 @@ def distribute_torques(
         JW = Jc
     else:
         W = np.asarray(W)
-        JW = Jc * W if W.ndim == 1 else Jc @ W
-    mu = spd_solve(JW @ Jc.T, JW @ e, "Jc W Jc^T")
-    return r - Jc.T @ mu, mu
+        JW = Jc * W if W.ndim == 1 else Jc.dot(W)
+    mu = spd_solve(JW.dot(Jc.T), JW.dot(e), "Jc W Jc^T")
+    return r - Jc.T.dot(mu), mu

@@ -164,17 +164,15 @@ class _Layout:
                 mine = [i for i, (_, _, j) in enumerate(self.torque) if j == k]
                 self.levels.append((lev, slice(start, m), tasks, weights, mine))
         self.m = m
-        cat = (lambda parts: _ro(np.concatenate(parts))) if m else (lambda _: _ro(np.zeros(0)))
+
+        def cat(parts: list) -> np.ndarray:
+            return checks.readonly(np.concatenate(parts) if m else np.zeros(0))
+
         self.kp, self.kd, self.fkp, self.fkd = cat(kp), cat(kd), cat(fkp), cat(fkd)
         self.force_pd = bool(self.fkp.any() or self.fkd.any())
         weights_ = cat(w)
         # uniform weights are one float: the solvers then skip a product
         self.row_weights = float(weights_[0]) if m and np.all(weights_ == weights_[0]) else weights_
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
-    return a
 
 
 def _linearize(task: Task, custom: bool, state: State) -> tuple:
@@ -184,6 +182,17 @@ def _linearize(task: Task, custom: bool, state: State) -> tuple:
         return eq.error, eq.J, eq.bias, (eq.acc_ref, eq.force_ref)
     e, J, bias = task.residual(state)
     return e, J, bias, task.feedforward(state)
+
+
+def _check_shapes(acc: list, es: tuple, Js: tuple, biases: tuple, nv: int) -> None:
+    """Raise InvalidParameterError naming the task whose (e, J, bias) shapes are wrong."""
+    for (task, _, _), e, J, bias in zip(acc, es, Js, biases, strict=True):
+        k = task.dim
+        if J.shape != (k, nv) or e.shape != (k,) or bias.shape != (k,):
+            raise InvalidParameterError(
+                f"task {task.name!r} (dim {k}) returned e {e.shape}, J {J.shape}, "
+                f"bias {bias.shape}; expected ({k},), ({k}, {nv}), ({k},)"
+            )
 
 
 class StackEquations:
@@ -249,8 +258,8 @@ class StackEquations:
     def acc_ref(self) -> np.ndarray:
         """Desired accelerations a_ff - Kp e - Kd J v of every row (m,)."""
         if self._acc_ref is None:
-            lay = self._lay
-            self._acc_ref = self._feedforward(0) - lay.kp * self.error - lay.kd * (self.J @ self._v)
+            lay, edot = self._lay, self.J.dot(self._v)
+            self._acc_ref = self._feedforward(0) - lay.kp * self.error - lay.kd * edot
         return self._acc_ref
 
     @property
@@ -259,7 +268,7 @@ class StackEquations:
         if self._force_ref is None:
             lay, f = self._lay, self._feedforward(1)
             if lay.force_pd:
-                f = f - lay.fkp * self.error - lay.fkd * (self.J @ self._v)
+                f = f - lay.fkp * self.error - lay.fkd * self.J.dot(self._v)
             self._force_ref = f
         return self._force_ref
 
@@ -404,12 +413,13 @@ class Stack:
         if len(acc) == 1:
             e, J, bias, f = _linearize(acc[0][0], acc[0][2], state)
             ff = [f]
-        else:
-            m, ff = lay.m, []
-            J, e, bias = np.empty((m, state.nv)), np.empty(m), np.empty(m)
-            for task, sl, custom in acc:
-                e[sl], J[sl], bias[sl], f = _linearize(task, custom, state)
-                ff.append(f)
+        else:  # one concatenation per array: 3 calls instead of 3 per task
+            parts = [_linearize(t, custom, state) for t, _, custom in acc]
+            es, Js, biases, ff = zip(*parts, strict=True)
+            e, J, bias = np.concatenate(es), np.concatenate(Js), np.concatenate(biases)
+            m = lay.m
+            if J.shape != (m, state.nv) or e.shape != (m,) or bias.shape != (m,):
+                _check_shapes(acc, es, Js, biases, state.nv)
         torque = [task.compute(state) for task, _, _ in lay.torque]
         return StackEquations(lay, state.v, J, bias, e, ff, torque)
 

@@ -79,7 +79,7 @@ class TaskEquation:
         acc_ff, force_ff = task.feedforward(state)
         # Zero force gains (the common case for QP stacks) make force_ref = force_ff.
         fkp, fkd = (task._force_kp, task._force_kd) if task._force_pd else (None, None)
-        eq._pd = (J @ state.v, acc_ff, force_ff, task._kp, task._kd, fkp, fkd)
+        eq._pd = (J.dot(state.v), acc_ff, force_ff, task._kp, task._kd, fkp, fkd)
         return eq
 
     @property

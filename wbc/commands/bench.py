@@ -240,6 +240,70 @@ def time_solvers(
     return out
 
 
+class _TimedBackend:
+    """Wraps a QP backend and keeps the wall time of its last `solve` [ns]."""
+
+    def __init__(self, backend: Any) -> None:
+        self.inner, self.last_ns = backend, 0
+
+    def solve(self, key: Any, problem: Any) -> Any:
+        t0 = time.perf_counter_ns()
+        try:
+            return self.inner.solve(key, problem)
+        finally:
+            self.last_ns = time.perf_counter_ns() - t0
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
+STAGES = ("update", "tasks", "backend", "rest")
+
+
+def time_stages(scenario: Scenario, names: Sequence[str], samples: int) -> dict[str, Any]:
+    """Median cost of each stage of one control step [us], per solver and phase.
+
+    Stages: "update" (`RobotModel.update`), "tasks" (`Stack.compute` plus the PD
+    references the solver reads: force_ref for nullspace, acc_ref otherwise), "backend"
+    (the QP backend's calls: ProxQP update + solve, all levels for hqp; 0 for fl and
+    nullspace) and "rest" (the solver's own work: the law, or building the QP and the
+    Solution). Each tick runs the stack linearization once more than a controller
+    would, to time it alone; "rest" is the solve minus the two others, tick by tick.
+    """
+    import numpy as np
+
+    from wbc.solvers import get_solver
+
+    robot, clock = scenario.robot, time.perf_counter_ns
+    out: dict[str, Any] = {}
+    for name in names:
+        solver = get_solver(name)
+        timed = None
+        if hasattr(solver, "backend"):
+            timed = solver.backend = _TimedBackend(solver.backend)
+        ref = "force_ref" if name == "nullspace" else "acc_ref"
+        out[name] = {}
+        for phase in PHASES:
+            stack, seq = scenario.stacks[phase], scenario.states[phase]
+            rows = []
+            for i in range(50 + samples):
+                q, v, contacts = seq[i % len(seq)]
+                scenario.set_targets(phase, i % len(seq))
+                t0 = clock()
+                state = robot.update(q, v, contacts)
+                t1 = clock()
+                getattr(stack.compute(state), ref)
+                t2 = clock()
+                solver.solve(stack, state)
+                t3 = clock()
+                backend = timed.last_ns if timed is not None else 0
+                if i >= 50:
+                    rows.append((t1 - t0, t2 - t1, backend, t3 - t2 - (t2 - t1) - backend))
+            med = np.median(np.asarray(rows, dtype=float), axis=0) / 1e3
+            out[name][phase] = dict(zip(STAGES, (float(x) for x in med), strict=True))
+    return out
+
+
 def machine() -> dict[str, Any]:
     """CPU, core count and the versions that matter for the timings."""
     import numpy as np
@@ -291,6 +355,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="T",
         help="simulated time of each closed-loop walking run (default 2 s)",
     )
+    parser.add_argument(
+        "--stages",
+        action="store_true",
+        help="also time the stages of a step (update, tasks, QP backend, rest) per solver",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -316,6 +385,8 @@ def run(args: argparse.Namespace) -> int:
         "solvers": timed,
         "machine": machine(),
     }
+    if args.stages:
+        result["stages"] = time_stages(scenario, args.solvers, samples)
     result["simulator"] = {"skipped": "--no-sim"} if args.no_sim else simulator(args.quick)
     seconds = 0.5 if args.quick else args.walk_seconds
     result["walk"] = {"skipped": "--no-sim"} if args.no_sim else walk_rtf(args.solvers, seconds)
@@ -342,6 +413,12 @@ def run(args: argparse.Namespace) -> int:
                 f"{name:<12} {phase:>8} {p['median_us']:>9.1f} {p['p90_us']:>9.1f} "
                 f"{p['cpu_median_us']:>9.1f} {ref}{fail}"
             )
+    if "stages" in result:
+        print("stages of a step, medians [us] (the tasks timed alone, see time_stages)")
+        print(f"{'':<12} {'phase':>8}" + "".join(f"{s:>9}" for s in STAGES))
+        for name, phases in result["stages"].items():
+            for phase, st in phases.items():
+                print(f"{name:<12} {phase:>8}" + "".join(f"{st[s]:>9.1f}" for s in STAGES))
     for name, r in result["walk"].items():
         if isinstance(r, dict):
             print(f"closed loop {name:<10} real-time factor {r['rtf']:.3f} ({r['outcome']})")

@@ -16,6 +16,7 @@ from typing import ClassVar, TypeVar
 import numpy as np
 from scipy.linalg import lapack
 
+from wbc import checks
 from wbc.constraints import Constraint, Rows, stack_rows, violation
 from wbc.exceptions import SingularStackError
 from wbc.model import State
@@ -160,6 +161,34 @@ def _eye_bytes(n: int) -> bytes:
     return eye
 
 
+_TORQUE_TERMS: dict[tuple, tuple] = {}
+
+
+def _per_equations(compute: Callable) -> Callable:
+    """Cache `compute(torque, na)` per identity of the torque tasks' equations.
+
+    A torque task's equation is usually the same object tick after tick (`TorqueTask`
+    rebuilds it only when its target changes), so its W and tau_d are computed once.
+    The entry holds the equations, so their ids cannot be reused while it lives
+    (equations are read-only by convention).
+    """
+
+    def cached(torque: Sequence[Weighted], na: int):
+        if not torque:
+            return None, None
+        key = (compute, na, *[(id(eq), w, id(rw)) for eq, w, rw in torque])
+        hit = _TORQUE_TERMS.get(key)
+        if hit is None:
+            if len(_TORQUE_TERMS) >= 64:  # tasks that build a new equation every tick
+                _TORQUE_TERMS.clear()
+            hit = _TORQUE_TERMS[key] = (tuple(torque), compute(torque, na))
+        return hit[1]
+
+    cached.__doc__, cached.__name__ = compute.__doc__, compute.__name__
+    return cached
+
+
+@_per_equations
 def torque_quadratic(
     torque: Sequence[Weighted], na: int
 ) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -168,35 +197,33 @@ def torque_quadratic(
     sum_i w_i ||J_i tau - ref_i||^2_{diag(weights_i)} gives W = sum_i w_i J_i^T diag J_i
     and W tau_d = sum_i w_i J_i^T diag ref_i. One task with J = I (the usual torque
     regularization) gives W as its diagonal (na,). (None, None) without torque tasks.
+    Computed once per set of equations (`_per_equations`); the arrays are read-only.
     """
-    if not torque:
-        return None, None
     if len(torque) == 1:
         eq, w, rw = torque[0]
         # bitwise comparison: 0.2 us, where np.array_equal takes 3 us
         if eq.J.shape == (na, na) and eq.J.tobytes() == _eye_bytes(na):
             W = np.full(na, w) if rw is None else w * rw
-            return W, W * eq.acc_ref
+            return checks.readonly(W), checks.readonly(W * eq.acc_ref)
     W, Wt = np.zeros((na, na)), np.zeros(na)
     for eq, w, rw in torque:
         JT = eq.J.T * (w if rw is None else w * rw)
-        W += JT @ eq.J
-        Wt += JT @ eq.acc_ref
-    return W, Wt
+        W += JT.dot(eq.J)
+        Wt += JT.dot(eq.acc_ref)
+    return checks.readonly(W), checks.readonly(Wt)
 
 
+@_per_equations
 def torque_norm(torque: Sequence[Weighted], na: int) -> tuple[np.ndarray | None, np.ndarray | None]:
     """W and tau_d of eq. (27) from the torque-space tasks (None, None if there are none).
 
     W is (na,) (a diagonal) or (na, na), from `torque_quadratic`; it must be positive
-    definite, else SingularStackError.
+    definite, else SingularStackError. Computed once per set of equations.
     """
     W, Wt = torque_quadratic(torque, na)
-    if W is None:
-        return None, None
     if W.ndim == 1:
-        if min(W.tolist()) > 0.0:  # 5x faster than np.all on a few entries
-            return W, Wt / W
+        if min(W.tolist()) > 0.0:
+            return W, checks.readonly(Wt / W)
         info = 1
     else:
         _, tau_d, info = lapack.dposv(W, Wt)
@@ -205,4 +232,4 @@ def torque_norm(torque: Sequence[Weighted], na: int) -> tuple[np.ndarray | None,
         raise SingularStackError(
             f"the torque tasks {names} do not weigh every torque: their W is singular"
         )
-    return W, tau_d
+    return W, checks.readonly(tau_d)

@@ -68,7 +68,7 @@ class FeedbackLinearization(Solver):
                 f"fl stack is singular: {self._rows(eqs, state)} has rank "
                 f"{np.linalg.matrix_rank(J)} < {nv}"
             )
-        r = state.M @ qdd + state.h
+        r = state.M.dot(qdd) + state.h
         if state.nk:
             tau, lam = distribute_torques(state, r, *torque_norm(eqs.torque, nv))
         else:

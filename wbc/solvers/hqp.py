@@ -72,7 +72,7 @@ class HierarchicalQP(QpSolver):
             if i + 1 < len(levels):
                 L = _lock_rows(state, lev)
                 A_parts.append(L)
-                b_parts.append(L @ x)
+                b_parts.append(L.dot(x))
         return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
 
     def __repr__(self) -> str:

@@ -50,19 +50,19 @@ def projector(J: np.ndarray, Minv: np.ndarray, damping: float = 0.0) -> np.ndarr
         damping: added to the diagonal of J M^-1 J^T (damped least squares), in its
             units (1/kg for a CoM task).
     """
-    MinvJT = Minv @ J.T
-    return identity(Minv.shape[0]) - MinvJT @ _solve_lambda(J, MinvJT, J, damping)
+    MinvJT = Minv.dot(J.T)
+    return identity(Minv.shape[0]) - MinvJT.dot(_solve_lambda(J, MinvJT, J, damping))
 
 
 def project(J: np.ndarray, Minv: np.ndarray, tau: np.ndarray, damping: float = 0.0) -> np.ndarray:
     """N^T tau = tau - J^T (J M^-1 J^T)^-1 J M^-1 tau, without forming N (`projector`)."""
-    MinvJT = Minv @ J.T
-    return tau - J.T @ _solve_lambda(J, MinvJT, MinvJT.T @ tau, damping)
+    MinvJT = Minv.dot(J.T)
+    return tau - J.T.dot(_solve_lambda(J, MinvJT, MinvJT.T.dot(tau), damping))
 
 
 def _solve_lambda(J: np.ndarray, MinvJT: np.ndarray, B: np.ndarray, damping: float) -> np.ndarray:
     """(J M^-1 J^T + damping I)^-1 B."""
-    L_inv = J @ MinvJT
+    L_inv = J.dot(MinvJT)
     if damping:
         L_inv = L_inv + damping * identity(L_inv.shape[0])
     return spd_solve(L_inv, B, "J M^-1 J^T of the higher levels")
@@ -97,7 +97,7 @@ class NullspaceProjection(Solver):
             if rows.stop == rows.start:
                 continue
             J = eqs.J[rows]
-            t = J.T @ force[rows]
+            t = J.T.dot(force[rows])
             if lev.projected:
                 if J_higher is not None:
                     try:

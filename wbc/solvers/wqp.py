@@ -260,6 +260,7 @@ class QpFormulation:
         self.distribution = float(distribution)
         self.constraint_rows = ConstraintRows()
         self._templates: dict[tuple[int, ...], tuple[np.ndarray, ...]] = {}
+        self._torque_block: tuple | None = None  # (W, Ht, W + Ht dense, -W tau_d)
 
     def _template(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         nv, na, k = state.nv, state.na, state.nk
@@ -314,19 +315,25 @@ class QpFormulation:
         g = np.zeros(H.shape[0])
         if J.shape[0]:
             JT = J.T if type(w) is float and w == 1.0 else J.T * w  # no product for 1.0
-            H[:nv, :nv] = JT @ J + Hq
-            g[:nv] = JT @ r
+            H[:nv, :nv] = JT.dot(J) + Hq
+            g[:nv] = JT.dot(r)
         # The torque tasks as (tau - tau_d)^T W (tau - tau_d); W is a diagonal (na,)
         # for the usual single J = I regularization.
         W, Wt = torque_quadratic(torque, na)
-        if W is not None:
-            H[nv : nv + na, nv : nv + na] = (np.diag(W) if W.ndim == 1 else W) + Ht
-            g[nv : nv + na] = -Wt
         if distribution is None:
             distribution = self.distribution_cost(state, W, Wt)
-        if distribution is not None:
-            H[nv : nv + na, nv : nv + na] += distribution[0]
-            g[nv : nv + na] += distribution[1]
+        t = slice(nv, nv + na)
+        if W is not None:
+            c = self._torque_block
+            if c is None or c[0] is not W or c[1] is not Ht:  # W is cached per equations
+                c = self._torque_block = (W, Ht, (np.diag(W) if W.ndim == 1 else W) + Ht, -Wt)
+            if distribution is None:
+                H[t, t], g[t] = c[2], c[3]
+            else:
+                H[t, t], g[t] = c[2] + distribution[0], c[3] + distribution[1]
+        elif distribution is not None:
+            H[t, t] += distribution[0]
+            g[t] = distribution[1]
         return H, g
 
     def distribution_cost(
@@ -344,18 +351,18 @@ class QpFormulation:
             if W.ndim == 1:
                 JW, scale = Jc * W, self.distribution * W.shape[0] / sum(W.tolist())
             else:
-                JW, scale = Jc @ W, self.distribution * W.shape[0] / np.trace(W)
+                JW, scale = Jc.dot(W), self.distribution * W.shape[0] / np.trace(W)
             try:
-                X = spd_solve(JW @ Jc.T, JW, "Jc W Jc^T")  # (Jc W Jc^T)^-1 Jc W
+                X = spd_solve(JW.dot(Jc.T), JW, "Jc W Jc^T")  # (Jc W Jc^T)^-1 Jc W
             except SingularStackError:
                 X = None
         if X is None:
             JW, scale, Wt = Jc, self.distribution, None
-            X = spd_solve(Jc @ Jc.T, Jc, "Jc Jc^T")
-        Hd = scale * (JW.T @ X)
+            X = spd_solve(Jc.dot(Jc.T), Jc, "Jc Jc^T")
+        Hd = scale * JW.T.dot(X)
         if Wt is None:  # tau_d = 0
             return Hd, np.zeros(state.na)
-        return Hd, -scale * (X.T @ (Jc @ Wt))
+        return Hd, -scale * X.T.dot(Jc.dot(Wt))
 
     def constraints(self, stack: Stack, state: State) -> Rows:
         """The stack's constraint rows (C, l, u) at `state`."""

@@ -302,6 +302,22 @@ def test_infeasible_problem_raises(name: str, phase: str) -> None:
     assert err.value.status.startswith("PROXQP")
 
 
+def test_hqp_accepts_a_level_the_closest_feasible_retry_solves() -> None:
+    """The bench's double-support stack with its default targets: ProxQP reports a locked
+    level primal infeasible (rounding), and the closest-feasible retry returns SOLVED
+    with a residual ~5e-10; that answer is accepted (it once raised NoSolutionFound)."""
+    sc = biped_scenario()
+    stack, state = sc.stacks["double"], sc.robot.update(*sc.states["double"][0])
+    sol = get_solver("hqp").solve(stack, state)
+    assert sol.violation < 1e-6
+    # its top level (the CoM) is met as well as under the same constraints alone
+    alone = get_solver("wqp").solve(Stack(stack.constraints).add(stack.task("com")), state)
+    com = next(eq for eq in sol.equations if eq.name == "com")
+    com_alone = next(eq for eq in alone.equations if eq.name == "com")
+    r, r_alone = (np.linalg.norm(e.residual(x.qdd)) for e, x in ((com, sol), (com_alone, alone)))
+    assert r <= r_alone + 1e-6
+
+
 def test_infeasible_problem_raises_with_a_qpsolvers_backend() -> None:
     stack, s = constrained("single", TorqueLimit(1.0), NormalForce(5000.0, contacts="stance_foot"))
     with pytest.raises(NoSolutionFound, match="daqp") as err:

@@ -153,8 +153,9 @@ class ProxqpBackend:
         closest.solve()
         info = closest.results.info
         iterations += int(info.iter)
+        # the closest-feasible mode may also find the problem feasible and solve it
         if (
-            info.status == proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE
+            info.status in (proxqp.PROXQP_SOLVED, proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
             and info.pri_res <= self.feasibility_tol
         ):
             return closest.results.x.copy(), iterations

@@ -46,7 +46,7 @@ class Solution:
     Attributes:
         tau: joint torques (na,) [N m].
         qdd: joint accelerations (nv,) [rad/s^2] (for `nullspace`, those the torques
-            produce with the contacts, by forward dynamics).
+            produce with the contacts, by forward dynamics, computed on first access).
         forces: contact forces [N] by contact frame, world axes along each contact's
             axes: the active contacts' lambda and the base reaction (computed on first
             access, like residuals and violation).
@@ -57,18 +57,29 @@ class Solution:
     """
 
     tau: np.ndarray
-    qdd: np.ndarray
     status: str
     solve_time: float
     solver: str
     iterations: int
-    x: np.ndarray
+    _x: np.ndarray | Callable[[], np.ndarray] = field(repr=False)
     _equations: StackEquations = field(repr=False)
     _rows: Rows | None = field(repr=False)
     _constraints: Sequence[Constraint] = field(repr=False)
     _state: State = field(repr=False)
     _residuals: dict[str, np.ndarray] | None = field(default=None, repr=False)
     _forces: dict[str, np.ndarray] | None = field(default=None, repr=False)
+
+    @property
+    def x(self) -> np.ndarray:
+        """The decision vector [qdd; tau; lambda] (nx,)."""
+        if callable(self._x):
+            self._x = self._x()
+        return self._x
+
+    @property
+    def qdd(self) -> np.ndarray:
+        """Joint accelerations (nv,) [rad/s^2] (see the class docstring)."""
+        return self.x[: self._state.nv]
 
     @property
     def forces(self) -> dict[str, np.ndarray]:
@@ -106,25 +117,19 @@ def make_solution(
     stack: Stack,
     state: State,
     equations: StackEquations,
-    x: np.ndarray,
+    x: np.ndarray | Callable[[], np.ndarray],
     status: str = "solved",
     iterations: int = 0,
     rows: Rows | None = None,
+    tau: np.ndarray | None = None,
 ) -> Solution:
-    """A Solution from the decision vector x = [qdd; tau; lambda]."""
-    nv, na = state.nv, state.na
+    """A Solution from the decision vector x = [qdd; tau; lambda], or from `tau` and a
+    function computing x on first access (diagnostics a controller may never read)."""
+    if tau is None:
+        nv = state.nv
+        tau = x[nv : nv + state.na]
     return Solution(
-        x[nv : nv + na],
-        x[:nv],
-        status,
-        0.0,
-        solver,
-        iterations,
-        x,
-        equations,
-        rows,
-        tuple(stack.constraints),
-        state,
+        tau, status, 0.0, solver, iterations, x, equations, rows, tuple(stack.constraints), state
     )
 
 

@@ -20,7 +20,8 @@ With active contacts it works in the reduced model (Sec. IV-B.3): M^-1 becomes t
 constrained inverse inertia Gamma M_a^-1 Gamma^T (`wbc.reduced`), which is the reduced
 law J_a = J Gamma, M_a expressed without a basis, and the torque is completed by the
 eq. (27) distribution with the stack's torque tasks (W, tau_d; W = I without one).
-The returned qdd and contact forces are those the torques produce (forward dynamics).
+The returned qdd and contact forces are those the torques produce (forward dynamics,
+computed on first access: a controller that reads only tau does not pay for them).
 """
 
 from __future__ import annotations
@@ -112,5 +113,9 @@ class NullspaceProjection(Solver):
             tau += t
         if state.nk:
             tau, _ = distribute_torques(state, tau, *torque_norm(eqs.torque, state.nv))
-        qdd, lam = forward_dynamics(state, tau)
-        return make_solution(self.name, stack, state, eqs, np.concatenate((qdd, tau, lam)))
+
+        def motion() -> np.ndarray:  # qdd and lambda the torques produce, on first access
+            qdd, lam = forward_dynamics(state, tau)
+            return np.concatenate((qdd, tau, lam))
+
+        return make_solution(self.name, stack, state, eqs, motion, tau=tau)

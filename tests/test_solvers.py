@@ -72,6 +72,20 @@ def test_registry_and_unknown_names() -> None:
     assert {"proxqp", "osqp", "daqp", "qpsolvers:proxqp"} <= set(available_backends())
 
 
+def test_warm_start_defaults_and_cold_hqp_equals_warm() -> None:
+    """wqp warm-starts ProxQP, hqp does not by default (see HierarchicalQP); both
+    settings give the same solution."""
+    assert get_solver("wqp").backend.warm_start is True
+    assert get_solver("hqp").backend.warm_start is False
+    assert get_solver("hqp", backend="daqp").backend.name == "daqp"  # no ProxQP option
+    sc = biped_scenario()
+    cold, warm = get_solver("hqp"), get_solver("hqp", warm_start=True)
+    for q, v, contacts in sc.states["double"][:5]:
+        state = sc.robot.update(q, v, contacts)
+        a, b = cold.solve(sc.stacks["double"], state), warm.solve(sc.stacks["double"], state)
+        np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-6)  # ~1e-7 measured
+
+
 def test_solve_shares_one_solver_per_options() -> None:
     s = state_at("single", 0)
     a = solve(SC.stacks["single"], s, solver="wqp")

@@ -10,10 +10,13 @@ minimal slack ("slack-bounded"; see `ProxqpBackend.feasibility_tol`).
 
 Weights act only within a level; the `projected` flag is not used. A one-level stack
 gives exactly the `wqp` problem. One persistent QP per level and structure is reused
-and warm-started across ticks.
+across ticks (its preconditioner kept); warm starts are optional (`warm_start`).
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +47,28 @@ def _lock_rows(state: State, lev: LevelEquations) -> np.ndarray:
 @register_solver("hqp")
 class HierarchicalQP(QpSolver):
     """Lexicographic cascade of QPs (module docstring; arguments of `QpSolver`, applied
-    at every level)."""
+    at every level).
+
+    Args:
+        warm_start: (proxqp) start each level's solve from its previous tick's primal-dual
+            solution. Off by default: measured on the biped (`wbc bench` stacks), warm
+            starts made the median step no faster (without / with: 333 / 367 us single
+            support, 456 / 534 double, moving targets), and with fixed targets a locked level
+            started from its previous duals often needed 100-300 inner iterations, up
+            to ~110 ms for one step, against ~1.4 ms at most without.
+    """
+
+    def __init__(
+        self,
+        backend: str = "proxqp",
+        regularization: float | Sequence[float] = (1e-10, 0.0, 0.0),
+        distribution: float = 1e-4,
+        warm_start: bool = False,
+        **backend_options: Any,
+    ) -> None:
+        if backend == "proxqp":
+            backend_options["warm_start"] = warm_start
+        super().__init__(backend, regularization, distribution, **backend_options)
 
     def _solve(self, stack: Stack, state: State) -> Solution:
         eqs = stack.compute(state)

@@ -74,6 +74,9 @@ class QpProblem:
     u: np.ndarray
 
 
+_ACCEPTED = (proxqp.PROXQP_SOLVED, proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
+
+
 class ProxqpBackend:
     """proxsuite dense ProxQP, one persistent QP object per problem structure.
 
@@ -139,27 +142,23 @@ class ProxqpBackend:
             # Keeps the preconditioner of the first tick: recomputing it costs ~60 us.
             qp.update(p.H, p.g, p.A, p.b, *self._rows(p))
             qp.solve()
-            if qp.results.info.status == proxqp.PROXQP_SOLVED:
+            if self._accepted(qp.results.info):
                 return qp.results.x.copy(), int(qp.results.info.iter)
             # A warm start far from the new solution (the active set or the locks of
             # hqp changed) can make ProxQP stop early or report infeasibility: retry cold.
-        qp = self._qps[(key, dims)] = self._new(p, dims)
-        qp.solve()
-        first = qp.results.info
-        iterations = int(first.iter)
-        if first.status == proxqp.PROXQP_SOLVED:
-            return qp.results.x.copy(), iterations
-        closest = self._new(p, dims, closest=True)
-        closest.solve()
-        info = closest.results.info
-        iterations += int(info.iter)
-        # the closest-feasible mode may also find the problem feasible and solve it
-        if (
-            info.status in (proxqp.PROXQP_SOLVED, proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
-            and info.pri_res <= self.feasibility_tol
-        ):
-            return closest.results.x.copy(), iterations
-        del self._qps[(key, dims)]
+        iterations, first = 0, None
+        for closest in (False, True):
+            qp = self._new(p, dims, closest)
+            qp.solve()
+            info = qp.results.info
+            iterations += int(info.iter)
+            if self._accepted(info):
+                # A problem feasible only up to rounding keeps its closest-feasible QP,
+                # so the next ticks warm-start in that mode instead of failing first.
+                self._qps[(key, dims)] = qp
+                return qp.results.x.copy(), iterations
+            first = first or info
+        self._qps.pop((key, dims), None)
         status = first.status.name
         raise NoSolutionFound(
             f"proxqp: {status} after {first.iter} iterations; the closest feasible point "
@@ -167,6 +166,10 @@ class ProxqpBackend:
             problem=p,
             status=status,
         )
+
+    def _accepted(self, info: Any) -> bool:
+        # SOLVED, or (closest-feasible mode) a point whose residual is rounding only
+        return info.status in _ACCEPTED and info.pri_res <= self.feasibility_tol
 
     @staticmethod
     def _rows(p: QpProblem) -> tuple[np.ndarray | None, ...]:

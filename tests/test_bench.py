@@ -30,7 +30,7 @@ def test_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
     out = json.loads(run_bench(capsys, "--samples", "3", "--no-sim", "--json"))
     assert set(out["solvers"]) == {"fl", "nullspace", "wqp", "hqp"}
     for r in out["solvers"].values():
-        assert r["median_us"] > 0 and r["p90_us"] >= r["median_us"]
+        assert 0 < r["median_us"] <= r["p90_us"] <= r["p99_us"] <= r["max_us"]
         assert set(r["phases"]) == {"single", "double"}
         assert all(p["failures"] == 0 for p in r["phases"].values())
     for key in ("cpu", "cores", "python", "numpy", "pinocchio", "proxsuite"):

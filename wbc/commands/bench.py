@@ -179,6 +179,8 @@ def _stats(ns: list[int], cpu: list[int]) -> dict[str, float]:
     return {
         "median_us": _percentile_us(ns, 50),
         "p90_us": _percentile_us(ns, 90),
+        "p99_us": _percentile_us(ns, 99),
+        "max_us": max(ns) / 1e3,
         "cpu_median_us": _percentile_us(cpu, 50),
     }
 
@@ -186,7 +188,8 @@ def _stats(ns: list[int], cpu: list[int]) -> dict[str, float]:
 def time_solvers(
     scenario: Scenario, names: Sequence[str], samples: int, warmup: int = 50
 ) -> dict[str, Any]:
-    """Per-phase and overall median / p90 of one control step [us] of each solver.
+    """Per-phase and overall median, p90, p99 and max of one control step [us] of each
+    solver (the tail shows slow QP solves; it also catches garbage-collection pauses).
 
     Solver by solver, as a controller runs one, over the state sequences of both
     phases; "model_update" times `RobotModel.update` alone the same way. Wall time
@@ -399,20 +402,20 @@ def run(args: argparse.Namespace) -> int:
           f"{m['python']}, numpy {m['numpy']}, pinocchio {m['pinocchio']}, "
           f"proxsuite {m['proxsuite']}")  # fmt: skip
     print(f"control step = model update + solve, {samples} samples per phase [us]")
-    print(f"{'':<12} {'phase':>8} {'median':>9} {'p90':>9} {'cpu med':>9} {'ref':>6}")
+    cols = ("median_us", "p90_us", "p99_us", "max_us", "cpu_median_us")
+    print(f"{'':<12} {'phase':>8} {'median':>9} {'p90':>9} {'p99':>9} {'max':>9} "
+          f"{'cpu med':>9} {'ref':>6}")  # fmt: skip
     u = result["model_update"]
     print(
-        f"{'model update':<12} {'all':>8} {u['median_us']:>9.1f} {u['p90_us']:>9.1f} "
-        f"{u['cpu_median_us']:>9.1f} {u['reference_us']:>6.1f}"
-    )
+        f"{'model update':<12} {'all':>8}" + "".join(f"{u[c]:>10.1f}" for c in cols)
+        + f" {u['reference_us']:>6.1f}"
+    )  # fmt: skip
     for name, r in result["solvers"].items():
         for phase, p in [*r["phases"].items(), ("all", r)]:
             fail = f"  ({p['failures']} failed)" if p.get("failures") else ""
             ref = f"{r['reference_us']:>6.1f}" if phase == "all" else ""
-            print(
-                f"{name:<12} {phase:>8} {p['median_us']:>9.1f} {p['p90_us']:>9.1f} "
-                f"{p['cpu_median_us']:>9.1f} {ref}{fail}"
-            )
+            values = "".join(f"{p[c]:>10.1f}" for c in cols)
+            print(f"{name:<12} {phase:>8}{values} {ref}{fail}")
     if "stages" in result:
         print("stages of a step, medians [us] (the tasks timed alone, see time_stages)")
         print(f"{'':<12} {'phase':>8}" + "".join(f"{s:>9}" for s in STAGES))

@@ -50,12 +50,12 @@ class HierarchicalQP(QpSolver):
     at every level).
 
     Args:
-        warm_start: (proxqp) start each level's solve from its previous tick's primal-dual
-            solution. Off by default: measured on the biped (`wbc bench` stacks), warm
-            starts made the median step no faster (without / with: 333 / 367 us single
-            support, 456 / 534 double, moving targets), and with fixed targets a locked level
-            started from its previous duals often needed 100-300 inner iterations, up
-            to ~110 ms for one step, against ~1.4 ms at most without.
+        warm_start: (proxqp) start each level's solve from its previous tick's
+            primal-dual solution. Off by default: measured on the biped (`wbc bench`
+            stacks), warm starts made the median step no faster (without / with: 333 /
+            367 us single support, 456 / 534 double, moving targets), and with fixed
+            targets a locked level started from its previous duals often needed 100-300
+            inner iterations, up to ~110 ms for one step, against ~3 ms at most without.
     """
 
     def __init__(

@@ -154,10 +154,11 @@ class ProxqpBackend:
             iterations += int(info.iter)
             if self._accepted(info):
                 # A problem feasible only up to rounding keeps its closest-feasible QP,
-                # so the next ticks warm-start in that mode instead of failing first.
+                # so the next ticks solve in that mode instead of failing first.
                 self._qps[(key, dims)] = qp
                 return qp.results.x.copy(), iterations
-            first = first or info
+            if first is None:
+                first = info
         self._qps.pop((key, dims), None)
         status = first.status.name
         raise NoSolutionFound(

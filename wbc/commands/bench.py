@@ -244,17 +244,18 @@ def time_solvers(
 
 
 class _TimedBackend:
-    """Wraps a QP backend and keeps the wall time of its last `solve` [ns]."""
+    """Wraps a QP backend and adds up the wall time of its `solve` calls [ns] (reset
+    `ns` before a step: hqp calls it once per level)."""
 
     def __init__(self, backend: Any) -> None:
-        self.inner, self.last_ns = backend, 0
+        self.inner, self.ns = backend, 0
 
     def solve(self, key: Any, problem: Any) -> Any:
         t0 = time.perf_counter_ns()
         try:
             return self.inner.solve(key, problem)
         finally:
-            self.last_ns = time.perf_counter_ns() - t0
+            self.ns += time.perf_counter_ns() - t0
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)
@@ -296,10 +297,12 @@ def time_stages(scenario: Scenario, names: Sequence[str], samples: int) -> dict[
                 state = robot.update(q, v, contacts)
                 t1 = clock()
                 getattr(stack.compute(state), ref)
+                if timed is not None:
+                    timed.ns = 0
                 t2 = clock()
                 solver.solve(stack, state)
                 t3 = clock()
-                backend = timed.last_ns if timed is not None else 0
+                backend = timed.ns if timed is not None else 0
                 if i >= 50:
                     rows.append((t1 - t0, t2 - t1, backend, t3 - t2 - (t2 - t1) - backend))
             med = np.median(np.asarray(rows, dtype=float), axis=0) / 1e3

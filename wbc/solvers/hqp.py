@@ -15,7 +15,6 @@ across ticks (its preconditioner kept); warm starts are optional (`warm_start`).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -59,16 +58,11 @@ class HierarchicalQP(QpSolver):
     """
 
     def __init__(
-        self,
-        backend: str = "proxqp",
-        regularization: float | Sequence[float] = (1e-10, 0.0, 0.0),
-        distribution: float = 1e-4,
-        warm_start: bool = False,
-        **backend_options: Any,
+        self, backend: str = "proxqp", *args: Any, warm_start: bool = False, **options: Any
     ) -> None:
         if backend == "proxqp":
-            backend_options["warm_start"] = warm_start
-        super().__init__(backend, regularization, distribution, **backend_options)
+            options["warm_start"] = warm_start
+        super().__init__(backend, *args, **options)
 
     def _solve(self, stack: Stack, state: State) -> Solution:
         eqs = stack.compute(state)

@@ -52,8 +52,7 @@ def _optional(name: str, value: object, dim: int) -> np.ndarray | None:
             if np.ndim(value) == 0
             else value
         )
-        a = checks.array(name, a, (dim,)).copy()
-    a.flags.writeable = False
+        a = checks.readonly(checks.array(name, a, (dim,)).copy())
     return a
 
 
@@ -299,8 +298,7 @@ class PostureTask(_TrackingTask):
                 )
             J = np.zeros((self.dim, state.nv))
             J[np.arange(self.dim), self.joints] = 1.0
-            J.flags.writeable = False
-            self._J = J
+            self._J = checks.readonly(J)
         return self.error(state.q[self._sel]), J, self._zero
 
 
@@ -429,8 +427,7 @@ class TorqueTask(Task):
         if np.any(w <= 0):
             raise InvalidParameterError(f"weights must all be > 0, got {weights!r}")
         self.weights = w
-        self._J = np.eye(self.dim)
-        self._J.flags.writeable = False
+        self._J = checks.readonly(np.eye(self.dim))
         self.target = target
 
     @property

@@ -31,7 +31,7 @@ import numpy as np
 
 from wbc.exceptions import InvalidParameterError
 from wbc.model import State
-from wbc.reduced import spd_solve
+from wbc.reduced import project, spd_solve
 from wbc.sim.slip import SlipParams, slip_acceleration
 from wbc.stack import register_task
 from wbc.task import Task
@@ -135,9 +135,7 @@ def gravity_projection(
         r = state.memo(f"gravity_off_plane{tuple(plane)}", lambda s: _gravity_off_plane(s, rows))
         if r is None:  # gravity lies in the plane (the biped): N_G^T g = 0
             return np.zeros(J.shape[0])
-        J_G = state.J_com[rows]
-        MinvJt = state.solve_M(J_G.T)
-        g = r - J_G.T.dot(spd_solve(J_G.dot(MinvJt), MinvJt.T.dot(r), "J_G M^-1 J_G^T"))  # N_G^T r
+        g = project(state.J_com[rows], state.Minv, r)  # N_G^T r
     elif mode != "dynamic":
         raise InvalidParameterError(
             f"gravity_projection must be one of {GRAVITY_PROJECTIONS}, got {mode!r}"

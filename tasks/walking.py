@@ -534,7 +534,7 @@ class WalkingController:
         if s.mode is Mode.DOUBLE and not takeoff:
             state, tau, active = self._solve(t, s.q, s.v, Mode.DOUBLE, feet)
             # the rear foot lets go when the ground would have to pull it
-            takeoff = self._rear_normal_force(state, tau, active) < self.params.min_normal_force
+            takeoff = self._rear_normal_force(state, tau) < self.params.min_normal_force
         if takeoff:  # relabelled: the front foot becomes the stance foot, the origin
             (q, v), feet = relabel(s.q, s.v), [np.zeros(2)]
             state, tau, active = self._solve(t, q, v, Mode.SINGLE, feet)
@@ -560,11 +560,12 @@ class WalkingController:
             tau = self._slip_distribution(state, tau, x, feet[1] if len(feet) > 1 else None)
         return state, tau, active
 
-    def _rear_normal_force(self, state, tau: np.ndarray, active) -> float:
-        """Normal force on the rear (base) foot under tau: m a_G - m g0 - lambda [N]."""
+    @staticmethod
+    def _rear_normal_force(state, tau: np.ndarray) -> float:
+        """Normal force on the rear (base) foot under tau [N] (`State.force_map`)."""
         qdd, lam = forward_dynamics(state, tau)
-        a_com = state.J_com[2].dot(qdd) + state.com_drift[2]
-        return float(state.mass * (a_com + self.slip.g) - lam[1])
+        forces = state.contact_forces(np.concatenate((qdd, tau, lam)))
+        return float(forces[state.base_contact.frame][-1])  # axes (0, 2): z last
 
     def _slip_distribution(self, state, tau0: np.ndarray, x, front) -> np.ndarray:
         """Shift tau within the family of eq. (27) so that the front foot's ground force

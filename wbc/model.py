@@ -345,8 +345,7 @@ class RobotModel:
         self.data = model.createData()
         self.nq, self.nv = model.nq, model.nv
         self.mass = float(pin.computeTotalMass(model))
-        self.gravity = np.array(model.gravity.linear, dtype=float)
-        self.gravity.flags.writeable = False
+        self.gravity = checks.readonly(np.array(model.gravity.linear, dtype=float))
         self.contacts = {c.frame: c for c in contacts}
         if len(self.contacts) != len(contacts):
             raise InvalidParameterError(f"contact frames must be distinct, got {contacts}")
@@ -378,11 +377,9 @@ class RobotModel:
                 f"actuation must be (nv, na) with na < nv, or the identity (full actuation); "
                 f"got shape {self.actuation.shape}"
             )
-        self.actuation.flags.writeable = False
+        checks.readonly(self.actuation)
         self._contact_sets: dict[tuple[str, ...], _ContactSet] = {}
-        self._no_contact = (np.zeros((0, self.nv)), np.zeros(0))
-        for a in self._no_contact:
-            a.flags.writeable = False
+        self._no_contact = (checks.readonly(np.zeros((0, self.nv))), checks.readonly(np.zeros(0)))
         # pinocchio >= 4 returns the full symmetric M; older bindings only the upper
         # triangle. Checked once here, so update() pays nothing when M is full.
         pin.crba(

@@ -28,6 +28,10 @@ Gamma^T tau = Gamma^T r exactly when tau = r - Jc^T mu for some mu, the same tor
 ``r - Jc^T mu`` with ``(Jc W Jc^T) mu = Jc W (r - tau_d)`` for any r with Gamma^T r =
 tau_a (`distribute_torques`, the form the solvers use: a k x k solve, and mu is the
 contact force when r = M qdd + h). Both need full actuation (S = I).
+
+Dynamically consistent projection, eq. (26): N^T = I - J^T (J M^-1 J^T)^-1 J M^-1
+(`projector`, `project`), with M^-1 or Mc^-1; used by the `nullspace` law and the
+tasks' gravity projections.
 """
 
 from __future__ import annotations
@@ -47,6 +51,34 @@ def spd_solve(A: np.ndarray, B: np.ndarray, what: str) -> np.ndarray:
     if info != 0:
         raise SingularStackError(f"{what} is singular or not positive definite (info {info})")
     return X
+
+
+def projector(J: np.ndarray, Minv: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    """Dynamically consistent null-space projector N = I - M^-1 J^T (J M^-1 J^T)^-1 J.
+
+    N acts on accelerations (J N = 0); its transpose N^T on torques (J M^-1 N^T = 0).
+
+    Args:
+        J: stacked task Jacobian (m, nv); Minv: M^-1, or Mc^-1 with contacts (nv, nv).
+        damping: added to the diagonal of J M^-1 J^T (damped least squares), in its
+            units (1/kg for a CoM task).
+    """
+    MinvJT = Minv.dot(J.T)
+    return identity(Minv.shape[0]) - MinvJT.dot(_solve_lambda(J, MinvJT, J, damping))
+
+
+def project(J: np.ndarray, Minv: np.ndarray, tau: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    """N^T tau = tau - J^T (J M^-1 J^T)^-1 J M^-1 tau, without forming N (`projector`)."""
+    MinvJT = Minv.dot(J.T)
+    return tau - J.T.dot(_solve_lambda(J, MinvJT, MinvJT.T.dot(tau), damping))
+
+
+def _solve_lambda(J: np.ndarray, MinvJT: np.ndarray, B: np.ndarray, damping: float) -> np.ndarray:
+    """(J M^-1 J^T + damping I)^-1 B."""
+    L_inv = J.dot(MinvJT)
+    if damping:
+        L_inv = L_inv + damping * identity(L_inv.shape[0])
+    return spd_solve(L_inv, B, "J M^-1 J^T of the higher levels")
 
 
 @dataclass(slots=True, eq=False)

@@ -115,8 +115,7 @@ def _gain(name: str, value: float | np.ndarray, dim: int) -> np.ndarray:
     g = np.broadcast_to(np.asarray(value, dtype=float), (dim,)).copy()
     if not np.all(np.isfinite(g)) or np.any(g < 0):
         raise InvalidParameterError(f"{name} must be finite and >= 0, got {value!r}")
-    g.flags.writeable = False
-    return g
+    return checks.readonly(g)
 
 
 class _Gain:
@@ -169,8 +168,7 @@ class Task(ABC):
             raise InvalidParameterError(f"task dim must be a positive integer, got {dim!r}")
         self.name, self.dim = name, int(dim)
         self.kp, self.kd, self.force_kp, self.force_kd = kp, kd, force_kp, force_kd
-        self._zero = np.zeros(self.dim)
-        self._zero.flags.writeable = False
+        self._zero = checks.readonly(np.zeros(self.dim))
 
     @property
     def weights(self) -> np.ndarray | None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import lapack
 
+from wbc import checks
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.model import State
 from wbc.reduced import distribute_torques
@@ -29,8 +30,7 @@ from wbc.solvers.base import (
 )
 from wbc.stack import Stack, StackEquations
 
-_NO_FORCE = np.zeros(0)
-_NO_FORCE.flags.writeable = False
+_NO_FORCE = checks.readonly(np.zeros(0))
 
 
 @register_solver("fl")

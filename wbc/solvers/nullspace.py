@@ -29,8 +29,14 @@ from __future__ import annotations
 import numpy as np
 
 from wbc.exceptions import InvalidParameterError, SingularStackError
-from wbc.model import State, identity
-from wbc.reduced import contact_dynamics, distribute_torques, forward_dynamics, spd_solve
+from wbc.model import State
+from wbc.reduced import (  # noqa: F401  (projector: part of this law's API)
+    contact_dynamics,
+    distribute_torques,
+    forward_dynamics,
+    project,
+    projector,
+)
 from wbc.solvers.base import (
     Solution,
     Solver,
@@ -39,34 +45,6 @@ from wbc.solvers.base import (
     torque_norm,
 )
 from wbc.stack import Stack
-
-
-def projector(J: np.ndarray, Minv: np.ndarray, damping: float = 0.0) -> np.ndarray:
-    """Dynamically consistent null-space projector N = I - M^-1 J^T (J M^-1 J^T)^-1 J.
-
-    N acts on accelerations (J N = 0); its transpose N^T on torques (J M^-1 N^T = 0).
-
-    Args:
-        J: stacked task Jacobian (m, nv); Minv: M^-1, or Mc^-1 with contacts (nv, nv).
-        damping: added to the diagonal of J M^-1 J^T (damped least squares), in its
-            units (1/kg for a CoM task).
-    """
-    MinvJT = Minv.dot(J.T)
-    return identity(Minv.shape[0]) - MinvJT.dot(_solve_lambda(J, MinvJT, J, damping))
-
-
-def project(J: np.ndarray, Minv: np.ndarray, tau: np.ndarray, damping: float = 0.0) -> np.ndarray:
-    """N^T tau = tau - J^T (J M^-1 J^T)^-1 J M^-1 tau, without forming N (`projector`)."""
-    MinvJT = Minv.dot(J.T)
-    return tau - J.T.dot(_solve_lambda(J, MinvJT, MinvJT.T.dot(tau), damping))
-
-
-def _solve_lambda(J: np.ndarray, MinvJT: np.ndarray, B: np.ndarray, damping: float) -> np.ndarray:
-    """(J M^-1 J^T + damping I)^-1 B."""
-    L_inv = J.dot(MinvJT)
-    if damping:
-        L_inv = L_inv + damping * identity(L_inv.shape[0])
-    return spd_solve(L_inv, B, "J M^-1 J^T of the higher levels")
 
 
 @register_solver("nullspace")

@@ -21,11 +21,23 @@ clamped cubic spline in s (scipy `CubicSpline`, end slopes imposed: the
   of the SLIP fixed point at touchdown).
 
 End slopes dPi/ds are parameters [m per unit phase] (default 0: the foot leaves
-without a kick and arrives without overshoot). Before s = 0 the start is held (at
-s = 0 itself the spline's start slope applies, so a swing planned at take-off starts
-with its planned rate); from s = 1 on Pi(beta_td) is held with zero derivatives, so
-a robot whose CoM is still above the template's touchdown height brings the foot
-down with the CoM and lands.
+without a kick and arrives without overshoot). Before s = 0 (the CoM behind its
+take-off angle: sensor noise right after a take-off, a backward push) Pi leads in
+with the start slope m_0 and eases into a hold over the phase width w (`lead_in`):
+
+    Pi(s) = p_0 + m_0 (s + s^2 / (2 w))  on [-w, 0],   p_0 - m_0 w / 2  below -w,
+
+so Pi and dPi/ds are continuous at s = 0. A plain hold (w = 0) makes xi_dot jump by
+m_0 ds/dt whenever a noisy phase dips below 0: about 1.2 m/s for the walking swing
+(the rear foot at rest, the CoM at 1.2 m/s), which the `nullspace` swing gain
+(5e3 N s/m) turned into ~6 kN on the lifted foot, pressing it back into the ground
+(measured: ~1000 re-contacts in a 30-step run at 0.001 rad of angle noise). Angle
+noise of 0.003 rad moves the walking phase by up to ~0.05 right after take-off, so
+the default w = 0.25 keeps >= 80 % of the start rate there. In the noise-free walks
+the phase does not go below 0 (their trajectories are unchanged by the lead-in).
+From s = 1 on Pi(beta_td) is held with zero derivatives, so a robot whose CoM is
+still above the template's touchdown height brings the foot down with the CoM and
+lands.
 
 Clearance. The CoM height in single support arcs above the chord between its
 take-off and touchdown heights, so the foot's height above the ground is at least
@@ -79,6 +91,8 @@ class SwingFootTask(Task):
         clearance: raise of Pi_z above the chord at `via_phase` [m], >= 0.
         via_phase: phase s of the via point, in (0, 1).
         start_slope, end_slope: dPi/ds at s = 0 and 1 [m per unit phase], (x, z).
+        lead_in: phase width w >= 0 of the lead-in before s = 0 (module docstring);
+            0 holds the start.
         kp, kd: acceleration gains K_P [1/s^2], K_D [1/s] of eq. (21).
         force_kp, force_kd: force gains [N/m], [N s/m] of eq. (23).
         gravity_projection: g_xi of eq. (23), see `gravity_projection`.
@@ -100,6 +114,7 @@ class SwingFootTask(Task):
         via_phase: float = 0.5,
         start_slope: Sequence[float] = (0.0, 0.0),
         end_slope: Sequence[float] = (0.0, 0.0),
+        lead_in: float = 0.25,
         kp: float = 400.0,
         kd: float = 40.0,
         force_kp: float = 2000.0,
@@ -118,6 +133,7 @@ class SwingFootTask(Task):
         self.via_phase = checks.in_range("via_phase", via_phase, 0.0, 1.0)
         self.start_slope = checks.array("start_slope", start_slope, (2,))
         self.end_slope = checks.array("end_slope", end_slope, (2,))
+        self.lead_in = checks.nonnegative("lead_in", lead_in)
         self.gravity_mode, self.subtree_joints = check_gravity_projection(
             gravity_projection, subtree_joints
         )
@@ -183,6 +199,7 @@ class SwingFootTask(Task):
         self._knots = tuple(float(k) for k in self._spline.x)
         self._coeffs = tuple(self._spline.c[:, i, :].copy() for i in range(2))
         self._ends = (self._spline(0.0), self._spline(1.0))
+        self._start_rate = self._spline(0.0, 1)  # dPi/ds at s = 0: the start slope
         self._last = None
 
     def start_swing(
@@ -202,8 +219,15 @@ class SwingFootTask(Task):
         """Pi(beta) [m] and its first two derivatives in beta [m/rad], [m/rad^2]."""
         s = self.phase(beta)
         c = -1.0 / (self.beta_start - self.beta_td)  # ds/dbeta
-        if s < 0.0:  # before the swing: hold the start
-            return self._ends[0].copy(), np.zeros(2), np.zeros(2)
+        if s < 0.0:  # before the swing: the lead-in, then a hold
+            w, m0 = self.lead_in, self._start_rate
+            if s <= -w:
+                return self._ends[0] - (0.5 * w) * m0, np.zeros(2), np.zeros(2)
+            return (
+                self._ends[0] + (s + 0.5 * s * s / w) * m0,
+                ((1.0 + s / w) * c) * m0,
+                (c * c / w) * m0,
+            )
         if s >= 1.0:  # past beta_td: hold, the foot comes down with the CoM and lands
             return self._ends[1].copy(), np.zeros(2), np.zeros(2)
         pi, dpi, ddpi = self._spline_rows(s)

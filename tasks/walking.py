@@ -28,6 +28,9 @@ Choices the paper leaves open (all parameters of `WalkingParams`):
   ``landing="com"`` ends it at rest relative to the CoM: past the end of the swing
   the foot is held at the touchdown offset (l0 at the angle of attack) and carried
   by the CoM until it lands, as the SLIP's massless leg is;
+* before the swing's start phase (a noisy state right after take-off) the spline
+  carries on with its start rate and eases into a hold (``swing_lead_in``,
+  `SwingFootTask`), so xi_dot does not jump;
 * virtual springs only push: a leg whose spring is longer than l0 carries no force.
 
 Per-solver settings (`WalkingParams.for_solver`, `SOLVER_DEFAULTS`). The field
@@ -191,6 +194,9 @@ class WalkingParams:
             relative to the CoM (dPi/ds = 0), so the foot lands with the CoM's
             velocity, as the SLIP's leg (module docstring).
         lift_speed: upward foot speed the swing starts with at take-off [m/s].
+        swing_lead_in: phase width of the swing spline's lead-in before its start
+            (`SwingFootTask`, lead_in): a phase that noise pushes below 0 keeps the
+            start rate; 0 holds the start (xi_dot then jumps).
         swing_kp, swing_kd: eq. (21) gains of the swing task [1/s^2], [1/s].
         swing_force_kp, swing_force_kd: eq. (23) gains [N/m], [N s/m].
         trunk_kp, trunk_kd: eq. (21) trunk gains; trunk_force_kp, trunk_force_kd: eq. (23).
@@ -219,6 +225,7 @@ class WalkingParams:
     match_takeoff_velocity: bool = True
     landing_speed: float = 0.05
     lift_speed: float = 0.1
+    swing_lead_in: float = 0.25
     touchdown_lead: float = 0.0
     landing: str = "ground"
     swing_kp: float = 400.0
@@ -253,7 +260,14 @@ class WalkingParams:
         checks.nonnegative("k_E", self.k_E, "[1/s]")
         if self.E_d is not None:
             checks.positive("E_d", self.E_d, "[J]")
-        for name in ("clearance", "landing_speed", "lift_speed", "min_normal_force", "mu"):
+        for name in (
+            "clearance",
+            "landing_speed",
+            "lift_speed",
+            "swing_lead_in",
+            "min_normal_force",
+            "mu",
+        ):
             checks.nonnegative(name, getattr(self, name))
         checks.in_range("via_phase", self.via_phase, 0.0, 1.0)
         checks.nonnegative("touchdown_lead", self.touchdown_lead, "[rad]")
@@ -410,6 +424,7 @@ class WalkingController:
             for gain in PD_GAINS:
                 setattr(task, gain, getattr(p, f"{role}_{gain}"))
         self.swing.clearance, self.swing.via_phase = p.clearance, p.via_phase
+        self.swing.lead_in = p.swing_lead_in
         self.trunk.set_reference(p.trunk_angle)
         for t in (self.sa_stance, self.sa_swing):
             t.m0 = p.m0

@@ -62,6 +62,38 @@ def test_hold_beyond_touchdown_angle():
         np.testing.assert_array_equal(ddpi, 0.0)
 
 
+def test_lead_in_before_the_start_is_c1_and_eases_into_a_hold():
+    slope = np.array([-0.3, 0.2])
+    task = planned(start_slope=slope, lead_in=0.25)  # beta_start 2.0, span 0.8
+    ds_dbeta = -1.0 / 0.8
+    eps = 1e-9
+    (p_in, d_in, _), (p_out, d_out, _) = task.shape(2.0 + eps), task.shape(2.0 - eps)
+    np.testing.assert_allclose(p_in, p_out, atol=1e-8)
+    np.testing.assert_allclose(d_in, d_out, atol=1e-7)  # the start rate carries on
+    np.testing.assert_allclose(d_in, slope * ds_dbeta, atol=1e-7)
+    h = 1e-6
+    for s in (-0.01, -0.1, -0.2):  # inside the lead-in: derivatives by differences
+        beta = 2.0 - 0.8 * s
+        _, dpi, ddpi = task.shape(beta)
+        (pp, dp, _), (pm, dm, _) = task.shape(beta + h), task.shape(beta - h)
+        np.testing.assert_allclose((pp - pm) / (2 * h), dpi, atol=1e-7)
+        np.testing.assert_allclose((dp - dm) / (2 * h), ddpi, atol=1e-5)
+    for s in (-0.25 - 1e-9, -0.5, -3.0):  # beyond it: held at p0 - m0 w / 2
+        pi, dpi, ddpi = task.shape(2.0 - 0.8 * s)
+        np.testing.assert_allclose(pi, P0 - 0.125 * slope, atol=1e-9)
+        np.testing.assert_array_equal(dpi, 0.0)
+        np.testing.assert_array_equal(ddpi, 0.0)
+    held = planned(start_slope=slope, lead_in=0.0)  # w = 0: the start is held
+    pi, dpi, _ = held.shape(2.0 + 1e-6)
+    np.testing.assert_array_equal(pi, P0)
+    np.testing.assert_array_equal(dpi, 0.0)
+
+
+def test_lead_in_must_be_nonnegative():
+    with pytest.raises(InvalidParameterError, match="lead_in"):
+        SwingFootTask(lead_in=-0.1)
+
+
 @pytest.mark.parametrize("via_phase", [0.3, 0.5, 0.7])
 def test_clearance_above_the_chord(via_phase):
     task = planned(clearance=0.06, via_phase=via_phase)

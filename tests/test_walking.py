@@ -152,8 +152,8 @@ def test_energy_returns_towards_E_d_with_k_E_and_not_without(gait):
 
 def test_set_params_changes_gains_between_ticks(gait):
     c = WalkingController(gait=gait)
-    c.set_params(k_E=2.0, swing_kp=100.0, solver="wqp")
-    assert c.energy.k_E == 2.0 and c.swing.kp[0] == 100.0
+    c.set_params(k_E=2.0, swing_kp=100.0, solver="wqp", swing_lead_in=0.1)
+    assert c.energy.k_E == 2.0 and c.swing.kp[0] == 100.0 and c.swing.lead_in == 0.1
     assert type(c.solver).__name__ != "FeedbackLinearization"
     with pytest.raises(UnknownNameError, match="available"):
         c.set_params(solver="magic")
@@ -162,6 +162,8 @@ def test_set_params_changes_gains_between_ticks(gait):
 def test_bad_walking_params_raise_with_the_value():
     with pytest.raises(InvalidParameterError, match="-1"):
         WalkingParams(k_E=-1.0)
+    with pytest.raises(InvalidParameterError, match="swing_lead_in"):
+        WalkingParams(swing_lead_in=-0.1)
     with pytest.raises(UnknownNameError, match="fl"):
         WalkingParams(solver="pid")
 

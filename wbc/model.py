@@ -467,7 +467,9 @@ class RobotModel:
             f, sel = frames[cs.names[0]], cs.selectors[0]
             Jc, drift_c = f.J[sel], f.drift[sel]
         elif cs.k:
-            Jc = np.vstack([frames[n].J[s] for n, s in zip(cs.names, cs.selectors, strict=True)])
+            Jc = np.concatenate(
+                [frames[n].J[s] for n, s in zip(cs.names, cs.selectors, strict=True)]
+            )
             drift_c = np.concatenate(
                 [frames[n].drift[s] for n, s in zip(cs.names, cs.selectors, strict=True)]
             )

@@ -78,7 +78,7 @@ def _solve_lambda(J: np.ndarray, MinvJT: np.ndarray, B: np.ndarray, damping: flo
     L_inv = J.dot(MinvJT)
     if damping:
         L_inv = L_inv + damping * identity(L_inv.shape[0])
-    return spd_solve(L_inv, B, "J M^-1 J^T of the higher levels")
+    return spd_solve(L_inv, B, "J M^-1 J^T")
 
 
 @dataclass(slots=True, eq=False)

@@ -54,7 +54,7 @@ class FeedbackLinearization(Solver):
         eqs = stack.compute(state)
         J, rhs = eqs.J, eqs.acc_ref - eqs.bias
         if state.nk:
-            J = np.vstack((J, state.Jc))
+            J = np.concatenate((J, state.Jc))
             rhs = np.concatenate((rhs, -state.contact_drift))
         if J.shape[0] != nv:
             raise SingularStackError(

@@ -83,7 +83,7 @@ class HierarchicalQP(QpSolver):
             else:
                 r = lev.bias - lev.acc_ref
                 H, g = f.cost(state, lev.J, r, lev.row_weights, lev.torque, dist)
-            A = A_parts[0] if len(A_parts) == 1 else np.vstack(A_parts)
+            A = A_parts[0] if len(A_parts) == 1 else np.concatenate(A_parts)
             b = b_parts[0] if len(b_parts) == 1 else np.concatenate(b_parts)
             x, it = self.backend.solve(("hqp", names, i), QpProblem(H, g, A, b, *rows))
             iterations += it

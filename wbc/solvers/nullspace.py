@@ -87,7 +87,7 @@ class NullspaceProjection(Solver):
                             f"({J_higher.shape[0]} rows): {exc}"
                         ) from None
                 # the projected levels so far (not always a contiguous block of rows)
-                J_higher = J if J_higher is None else np.vstack((J_higher, J))
+                J_higher = J if J_higher is None else np.concatenate((J_higher, J))
             tau += t
         if state.nk:
             tau, _ = distribute_torques(state, tau, *torque_norm(eqs.torque, state.nv))

@@ -14,11 +14,10 @@ from hypothesis import strategies as st
 from wbc.commands.bench import biped_scenario
 from wbc.constraints import CopLimit, FrictionCone, NormalForce, TorqueLimit
 from wbc.exceptions import IKError, NoSolutionFound, SingularStackError, UnknownNameError
-from wbc.reduced import contact_dynamics, distribute_torques
+from wbc.reduced import contact_dynamics, distribute_torques, projector
 from wbc.sim.biped import Biped
 from wbc.solvers import available_backends, available_solvers, get_solver, solve
 from wbc.solvers.base import torque_norm
-from wbc.solvers.nullspace import projector
 from wbc.solvers.wqp import QpProblem
 from wbc.stack import Stack
 from wbc.tasks.generic import ComTask, FrameTask, OrientationTask, PostureTask, TorqueTask

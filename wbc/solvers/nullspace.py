@@ -30,13 +30,7 @@ import numpy as np
 
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.model import State
-from wbc.reduced import (  # noqa: F401  (projector: part of this law's API)
-    contact_dynamics,
-    distribute_torques,
-    forward_dynamics,
-    project,
-    projector,
-)
+from wbc.reduced import contact_dynamics, distribute_torques, forward_dynamics, project
 from wbc.solvers.base import (
     Solution,
     Solver,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from wbc.reduced import contact_dynamics, distribute_torques, projector
 from wbc.sim.biped import Biped
 from wbc.solvers import available_backends, available_solvers, get_solver, solve
 from wbc.solvers.base import torque_norm
-from wbc.solvers.wqp import QpProblem
+from wbc.solvers.wqp import ProxqpBackend, QpProblem
 from wbc.stack import Stack
 from wbc.tasks.generic import ComTask, FrameTask, OrientationTask, PostureTask, TorqueTask
 
@@ -329,6 +330,26 @@ def test_hqp_accepts_a_level_the_closest_feasible_retry_solves() -> None:
     com_alone = next(eq for eq in alone.equations if eq.name == "com")
     r, r_alone = (np.linalg.norm(e.residual(x.qdd)) for e, x in ((com, sol), (com_alone, alone)))
     assert r <= r_alone + 1e-6
+
+
+def test_proxqp_accepts_a_large_solution_it_cannot_certify_at_eps_abs() -> None:
+    """A wqp problem of a walk under 0.03 rad of angle noise (|x| ~ 8e5): ProxQP stops
+    at max_iter in both modes with residuals ~5e-9, which eps_abs = 1e-9 cannot certify
+    at that scale (it raised NoSolutionFound). The last resort returns that x; DAQP,
+    an active-set solver, agrees."""
+    d = np.load(Path(__file__).parent / "data" / "qp_large_solution.npz")
+    p = QpProblem(*(d[k] for k in ("H", "g", "A", "b", "C", "l", "u")))
+    x, iterations = ProxqpBackend(warm_start=False).solve("large", p)
+    assert iterations >= 200  # max_iter was hit: the last resort acted
+    fu, fl = np.isfinite(p.u), np.isfinite(p.l)
+    G, h = np.vstack((p.C[fu], -p.C[fl])), np.concatenate((p.u[fu], -p.l[fl]))
+    ref = qpsolvers.solve_qp(p.H, p.g, G, h, p.A, p.b, solver="daqp")
+    scale = np.abs(ref).max()
+    assert scale > 5e5
+    np.testing.assert_allclose(x, ref, atol=1e-8 * scale)
+    assert np.abs(p.A @ x - p.b).max() <= 1e-6 * scale and (G @ x - h).max() <= 1e-6 * scale
+    with pytest.raises(NoSolutionFound, match="primal / dual residuals"):
+        ProxqpBackend(warm_start=False, feasibility_tol=1e-18).solve("large", p)
 
 
 def test_infeasible_problem_raises_with_a_qpsolvers_backend() -> None:

@@ -75,6 +75,7 @@ class QpProblem:
 
 
 _ACCEPTED = (proxqp.PROXQP_SOLVED, proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
+_LAST_RESORT = (*_ACCEPTED, proxqp.PROXQP_MAX_ITER_REACHED)
 
 
 class ProxqpBackend:
@@ -96,7 +97,13 @@ class ProxqpBackend:
             max_iter) is solved again cold in ProxQP's closest-primal-feasible mode, and
             that result is accepted when its primal residual is below this: a problem
             feasible only up to rounding, as the locked levels of hqp with active
-            inequalities are. Otherwise NoSolutionFound.
+            inequalities are. As a last resort that result is also accepted when
+            its primal and dual residuals are below feasibility_tol * max(1, |x|_inf),
+            even at max_iter: the absolute eps_abs cannot be certified when x is
+            large (measured: in a walk under 0.03 rad of angle noise, a wqp problem
+            with |x| ~ 8e5 stalled at residuals ~5e-9 for up to 10^4 iterations,
+            while DAQP's x agreed with its x to 1e-9 relative). Otherwise
+            NoSolutionFound.
         warm_start: start each solve from the previous tick's primal-dual solution.
         **settings: other `proxqp.Settings` attributes (e.g. verbose=True).
     """
@@ -159,11 +166,17 @@ class ProxqpBackend:
                 return qp.results.x.copy(), iterations
             if first is None:
                 first = info
+        x = qp.results.x
+        tol = self.feasibility_tol * max(1.0, float(np.max(np.abs(x), initial=0.0)))
+        if info.status in _LAST_RESORT and max(info.pri_res, info.dua_res) <= tol:
+            self._qps[(key, dims)] = qp
+            return x.copy(), iterations
         self._qps.pop((key, dims), None)
         status = first.status.name
         raise NoSolutionFound(
             f"proxqp: {status} after {first.iter} iterations; the closest feasible point "
-            f"violates the constraints by {info.pri_res:.3g} (tolerance {self.feasibility_tol})",
+            f"has primal / dual residuals {info.pri_res:.3g} / {info.dua_res:.3g} "
+            f"(tolerance {tol:.3g})",
             problem=p,
             status=status,
         )

@@ -83,7 +83,7 @@ class ProxqpBackend:
 
     Args:
         eps_abs, eps_rel: ProxQP stopping tolerances.
-        max_iter: iteration limit (hitting it raises NoSolutionFound).
+        max_iter: iteration limit (hitting it triggers the retries of feasibility_tol).
         max_iter_in: inner iteration limit per outer iteration (bounds the worst case:
             ProxQP's 1500 let a degenerate hqp level run for seconds).
         default_rho: ProxQP's primal proximal parameter. It must stay well below the

@@ -332,24 +332,29 @@ def test_hqp_accepts_a_level_the_closest_feasible_retry_solves() -> None:
     assert r <= r_alone + 1e-6
 
 
-def test_proxqp_accepts_a_large_solution_it_cannot_certify_at_eps_abs() -> None:
-    """A wqp problem of a walk under 0.03 rad of angle noise (|x| ~ 8e5): ProxQP stops
-    at max_iter in both modes with residuals ~5e-9, which eps_abs = 1e-9 cannot certify
-    at that scale (it raised NoSolutionFound). The last resort returns that x; DAQP,
-    an active-set solver, agrees."""
-    d = np.load(Path(__file__).parent / "data" / "qp_large_solution.npz")
+@pytest.mark.parametrize(
+    ("fixture", "scale", "agree"),  # agreement with DAQP measured: 1e-13, 7e-7 relative
+    [("qp_large_solution", 5e5, 1e-12), ("qp_hqp_level_reported_infeasible", 300.0, 2e-6)],
+)
+def test_proxqp_last_resort_accepts_what_it_cannot_certify(fixture, scale, agree) -> None:
+    """Problems of walks under 0.03 rad of angle noise that raised NoSolutionFound: a
+    wqp problem with |x| ~ 8e5, where ProxQP stops at max_iter in both modes with
+    residuals ~5e-9 (eps_abs = 1e-9 cannot be certified at that scale), and an hqp
+    level (10 equality rows in 10 unknowns) with |x| ~ 341 that the closest-feasible
+    mode reports PRIMAL_INFEASIBLE at a violation of 2.8e-6. Both are feasible: the
+    last resort returns ProxQP's x, and DAQP, an active-set solver, agrees."""
+    d = np.load(Path(__file__).parent / "data" / f"{fixture}.npz")
     p = QpProblem(*(d[k] for k in ("H", "g", "A", "b", "C", "l", "u")))
-    x, iterations = ProxqpBackend(warm_start=False).solve("large", p)
-    assert iterations >= 200  # max_iter was hit: the last resort acted
+    x, _ = ProxqpBackend(warm_start=False).solve("fixture", p)
     fu, fl = np.isfinite(p.u), np.isfinite(p.l)
     G, h = np.vstack((p.C[fu], -p.C[fl])), np.concatenate((p.u[fu], -p.l[fl]))
     ref = qpsolvers.solve_qp(p.H, p.g, G, h, p.A, p.b, solver="daqp")
-    scale = np.abs(ref).max()
-    assert scale > 5e5
-    np.testing.assert_allclose(x, ref, atol=1e-8 * scale)
-    assert np.abs(p.A @ x - p.b).max() <= 1e-6 * scale and (G @ x - h).max() <= 1e-6 * scale
-    with pytest.raises(NoSolutionFound, match="primal / dual residuals"):
-        ProxqpBackend(warm_start=False, feasibility_tol=1e-18).solve("large", p)
+    big = np.abs(ref).max()
+    assert big > scale
+    np.testing.assert_allclose(x, ref, atol=agree * big)
+    assert np.abs(p.A @ x - p.b).max() <= 1e-6 * big and (G @ x - h).max() <= 1e-6 * big
+    with pytest.raises(NoSolutionFound, match="violates the constraints by"):
+        ProxqpBackend(warm_start=False, feasibility_tol=1e-18).solve("fixture", p)
 
 
 def test_infeasible_problem_raises_with_a_qpsolvers_backend() -> None:

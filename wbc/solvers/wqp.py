@@ -75,7 +75,16 @@ class QpProblem:
 
 
 _ACCEPTED = (proxqp.PROXQP_SOLVED, proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
-_LAST_RESORT = (*_ACCEPTED, proxqp.PROXQP_MAX_ITER_REACHED)
+
+
+def _violation(p: QpProblem, x: np.ndarray) -> float:
+    """Largest violation of the constraints of `p` at x."""
+    Cx = p.C.dot(x)
+    return max(
+        float(np.max(np.abs(p.A.dot(x) - p.b), initial=0.0)),
+        float(np.max(Cx - p.u, initial=0.0)),
+        float(np.max(p.l - Cx, initial=0.0)),
+    )
 
 
 class ProxqpBackend:
@@ -97,13 +106,14 @@ class ProxqpBackend:
             max_iter) is solved again cold in ProxQP's closest-primal-feasible mode, and
             that result is accepted when its primal residual is below this: a problem
             feasible only up to rounding, as the locked levels of hqp with active
-            inequalities are. As a last resort that result is also accepted when
-            its primal and dual residuals are below feasibility_tol * max(1, |x|_inf),
-            even at max_iter: the absolute eps_abs cannot be certified when x is
-            large (measured: in a walk under 0.03 rad of angle noise, a wqp problem
-            with |x| ~ 8e5 stalled at residuals ~5e-9 for up to 10^4 iterations,
-            while DAQP's x agreed with its x to 1e-9 relative). Otherwise
-            NoSolutionFound.
+            inequalities are. As a last resort that result is accepted whatever
+            ProxQP's status when its constraint violation (computed here) and dual
+            residual are below feasibility_tol * max(1, |x|_inf): the absolute
+            eps_abs cannot be certified when x is large. Measured in walks under
+            0.03 rad of angle noise: a wqp problem with |x| ~ 8e5 stalled at
+            residuals ~5e-9 for up to 10^4 iterations (MAX_ITER); an hqp level with
+            |x| ~ 341 was reported PRIMAL_INFEASIBLE with a violation of 2.8e-6; DAQP
+            solved both, to the same x. Otherwise NoSolutionFound.
         warm_start: start each solve from the previous tick's primal-dual solution.
         **settings: other `proxqp.Settings` attributes (e.g. verbose=True).
     """
@@ -168,15 +178,15 @@ class ProxqpBackend:
                 first = info
         x = qp.results.x
         tol = self.feasibility_tol * max(1.0, float(np.max(np.abs(x), initial=0.0)))
-        if info.status in _LAST_RESORT and max(info.pri_res, info.dua_res) <= tol:
+        if max(_violation(p, x), info.dua_res) <= tol:  # whatever the status says
             self._qps[(key, dims)] = qp
             return x.copy(), iterations
         self._qps.pop((key, dims), None)
         status = first.status.name
         raise NoSolutionFound(
             f"proxqp: {status} after {first.iter} iterations; the closest feasible point "
-            f"has primal / dual residuals {info.pri_res:.3g} / {info.dua_res:.3g} "
-            f"(tolerance {tol:.3g})",
+            f"violates the constraints by {_violation(p, x):.3g} with dual residual "
+            f"{info.dua_res:.3g} (tolerance {tol:.3g})",
             problem=p,
             status=status,
         )

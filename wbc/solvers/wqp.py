@@ -178,14 +178,15 @@ class ProxqpBackend:
                 first = info
         x = qp.results.x
         tol = self.feasibility_tol * max(1.0, float(np.max(np.abs(x), initial=0.0)))
-        if max(_violation(p, x), info.dua_res) <= tol:  # whatever the status says
+        violation = _violation(p, x)
+        if max(violation, info.dua_res) <= tol:  # whatever the status says
             self._qps[(key, dims)] = qp
             return x.copy(), iterations
         self._qps.pop((key, dims), None)
         status = first.status.name
         raise NoSolutionFound(
             f"proxqp: {status} after {first.iter} iterations; the closest feasible point "
-            f"violates the constraints by {_violation(p, x):.3g} with dual residual "
+            f"violates the constraints by {violation:.3g} with dual residual "
             f"{info.dua_res:.3g} (tolerance {tol:.3g})",
             problem=p,
             status=status,

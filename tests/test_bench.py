@@ -7,10 +7,12 @@ import json
 import runpy
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from wbc.cli import COMMANDS
 from wbc.commands import bench
+from wbc.solvers import get_solver
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,6 +38,8 @@ def test_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
     for key in ("cpu", "cores", "python", "numpy", "pinocchio", "proxsuite"):
         assert key in out["machine"]
     assert out["model_update"]["median_us"] > 0
+    floor = out["floor"]["fl_single_fused"]
+    assert 0 < floor["median_us"] <= floor["p90_us"]
     assert "skipped" in out["simulator"] and "skipped" in out["walk"]
 
 
@@ -52,6 +56,22 @@ def test_stages_split_the_step(capsys: pytest.CaptureFixture[str]) -> None:
             assert (st["backend"] > 0) == (name in ("wqp", "hqp"))
     table = run_bench(capsys, "--samples", "2", "--no-sim", "--stages", "--solvers", "wqp")
     assert "backend" in table and "stages of a step" in table
+
+
+def test_fused_floor_step_equals_fl() -> None:
+    """The hand-written floor step computes what `fl` computes, at every state."""
+    scenario = bench.biped_scenario(n_states=8)
+    step, fl = bench.fused_fl_single(scenario), get_solver("fl")
+    stack = scenario.stacks["single"]
+    for i, (q, v, contacts) in enumerate(scenario.states["single"]):
+        scenario.set_targets("single", i)
+        tau = fl.solve(stack, scenario.robot.update(q, v, contacts)).tau
+        np.testing.assert_allclose(step(q, v), tau, rtol=1e-12, atol=1e-9)
+    # it reads the targets at call time
+    scenario.set_targets("single", 0)
+    before = step(*scenario.states["single"][1][:2])
+    scenario.set_targets("single", 1)
+    assert np.abs(step(*scenario.states["single"][1][:2]) - before).max() > 1.0
 
 
 def test_walk_real_time_factor(capsys: pytest.CaptureFixture[str]) -> None:

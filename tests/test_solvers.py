@@ -395,3 +395,30 @@ def test_every_backend_agrees_with_proxqp(name: str, backend: str) -> None:
     assert np.abs(ref.tau).max() == pytest.approx(limit, abs=1e-5)  # an active inequality
     np.testing.assert_allclose(sol.tau, ref.tau, atol=1e-3 * limit)
     np.testing.assert_allclose(sol.qdd, ref.qdd, atol=1e-3 * np.abs(ref.qdd).max())
+
+
+@pytest.mark.parametrize("name", ["fl", "nullspace", "wqp", "hqp"])
+def test_a_control_step_leaves_no_reference_cycles(name: str) -> None:
+    """Refcounting alone frees a step (diagnostics read too), so a control loop can run
+    with the cyclic collector off (`gc.disable()`) without growing."""
+    import gc
+
+    sc, solver = biped_scenario(n_states=4), get_solver(name)
+
+    def steps() -> None:
+        for phase in ("single", "double"):
+            for i, state in enumerate(sc.states[phase]):
+                sc.set_targets(phase, i)
+                sol = solver.solve(sc.stacks[phase], sc.robot.update(*state))
+                _ = (sol.qdd, sol.forces, sol.residuals, sol.violation, sol.equations)
+
+    steps()  # caches (layouts, QP objects, constraint plans) fill on the first pass
+    gc.collect()
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        steps()
+        assert gc.collect() == 0
+    finally:
+        if enabled:
+            gc.enable()

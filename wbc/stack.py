@@ -212,8 +212,8 @@ class StackEquations:
             over a StackEquations iterates over them.
     """
 
-    __slots__ = ("J", "_acc_ref", "_equations", "_ff", "_force_ref", "_lay", "_v", "bias")
-    __slots__ += ("_levels", "error", "row_weights", "torque")
+    __slots__ = ("J", "_Jv", "_acc_ref", "_equations", "_ff", "_force_ref", "_lay", "_v", "bias")
+    __slots__ += ("error", "row_weights", "torque")
 
     def __init__(
         self,
@@ -226,27 +226,35 @@ class StackEquations:
         torque: list,
     ) -> None:
         self._lay, self._v, self.J, self.bias, self.error = lay, v, J, bias, error
-        self._acc_ref = self._force_ref = self._equations = None
+        self._acc_ref = self._force_ref = self._equations = self._Jv = None
         self._ff = ff
         self.row_weights = lay.row_weights
         self.torque = [
             (eq, w, task.weights) for (task, w, _), eq in zip(lay.torque, torque, strict=True)
         ]
-        self._levels = None
 
     @property
     def levels(self) -> list[LevelEquations]:
-        """The non-empty levels as `LevelEquations` views, highest first."""
-        if self._levels is None:
-            lay, torque = self._lay, self.torque
-            self._levels = [
-                LevelEquations(
-                    self, lev.index, lev.projected, rows, tasks, weights,
-                    [torque[i] for i in mine] if mine else [],
-                )
-                for lev, rows, tasks, weights, mine in lay.levels
-            ]  # fmt: skip
-        return self._levels
+        """The non-empty levels as `LevelEquations` views, highest first.
+
+        Built on each access and not kept: a view refers to this object, so keeping
+        them would make a reference cycle per tick, garbage only the cyclic collector
+        frees (a control loop can then run with `gc` disabled without growing).
+        """
+        torque = self.torque
+        return [
+            LevelEquations(
+                self, lev.index, lev.projected, rows, tasks, weights,
+                [torque[i] for i in mine] if mine else [],
+            )
+            for lev, rows, tasks, weights, mine in self._lay.levels
+        ]  # fmt: skip
+
+    def _edot(self) -> np.ndarray:
+        """Task rates J v (m,), computed once for both references."""
+        if self._Jv is None:
+            self._Jv = self.J.dot(self._v)
+        return self._Jv
 
     def _feedforward(self, i: int) -> np.ndarray:
         ff = self._ff
@@ -258,8 +266,8 @@ class StackEquations:
     def acc_ref(self) -> np.ndarray:
         """Desired accelerations a_ff - Kp e - Kd J v of every row (m,)."""
         if self._acc_ref is None:
-            lay, edot = self._lay, self.J.dot(self._v)
-            self._acc_ref = self._feedforward(0) - lay.kp * self.error - lay.kd * edot
+            lay = self._lay
+            self._acc_ref = self._feedforward(0) - lay.kp * self.error - lay.kd * self._edot()
         return self._acc_ref
 
     @property
@@ -268,7 +276,7 @@ class StackEquations:
         if self._force_ref is None:
             lay, f = self._lay, self._feedforward(1)
             if lay.force_pd:
-                f = f - lay.fkp * self.error - lay.fkd * self.J.dot(self._v)
+                f = f - lay.fkp * self.error - lay.fkd * self._edot()
             self._force_ref = f
         return self._force_ref
 

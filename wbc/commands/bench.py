@@ -15,12 +15,14 @@ time factor when `wbc.sim.bench.simulator_benchmark` is available.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import json
 import os
 import platform
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -167,6 +169,93 @@ def _targets(robot: RobotModel, stack: Stack, state: tuple) -> dict[str, tuple[A
             rate = float((task.residual(s)[1] @ s.v)[0])
             out[task.name] = (task.angle(s) + 0.02, rate)
     return out
+
+
+def fused_fl_single(scenario: Scenario) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
+    """The single-support `fl` step of `biped_stacks` written out by hand: the floor.
+
+    Same pinocchio calls as `RobotModel.update`, then the fewest numpy calls that
+    give eq. (20) for this one stack (CoM x, z; swing foot x, z; trunk angle): no State,
+    tasks, Stack, checks or Solution, every lookup hoisted out of the step. Its time
+    is what Python call overhead alone costs on the machine, the floor under any
+    framework step (`time_floor`). Returns step(q, v) -> tau; it reads the tasks'
+    gains and their targets at call time (so `Scenario.set_targets` drives it) and
+    equals `fl` (tests/test_bench.py).
+    """
+    import math
+
+    import numpy as np
+    import pinocchio as pin
+    from scipy.linalg import lapack
+
+    model, data = scenario.robot.model, scenario.robot.data
+    stack = scenario.stacks["single"]
+    tasks = [stack.task(n) for n in ("com", "swing_foot", "trunk")]
+    kp = np.concatenate([t.kp for t in tasks])
+    kd = np.concatenate([t.kd for t in tasks])
+    foot, hip = model.getFrameId("swing_foot"), model.getFrameId("hip")
+    M, nle, com, acom, Jcom = data.M, data.nle, data.com[0], data.acom[0], data.Jcom
+    p_foot, R_hip = data.oMf[foot].translation, data.oMf[hip].rotation
+    all_terms, placements = pin.computeAllTerms, pin.updateFramePlacements
+    center_of_mass, ACC = pin.centerOfMass, pin.ACCELERATION
+    jacobian, acceleration = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
+    LWA = pin.LOCAL_WORLD_ALIGNED
+    dgesv, concatenate, array, atan2 = lapack.dgesv, np.concatenate, np.array, math.atan2
+
+    def step(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        all_terms(model, data, q, v)
+        placements(model, data)
+        center_of_mass(model, data, ACC, False)
+        J_foot, a_foot = jacobian(model, data, foot, LWA), acceleration(model, data, foot, LWA)
+        J_hip, a_hip = jacobian(model, data, hip, LWA), acceleration(model, data, hip, LWA)
+        a_foot, a_hip = a_foot.vector, a_hip.vector
+        # trunk angle atan2(R[2, 0], R[0, 0]), rate -omega_y (normal (0, -1, 0)); the
+        # error is not wrapped to (-pi, pi] (it is 0.02 rad here)
+        J = concatenate((Jcom[0:3:2], J_foot[0:3:2], -J_hip[4:5]))
+        bias = array([acom[0], acom[2], a_foot[0], a_foot[2], -a_hip[4]])
+        pos = array([com[0], com[2], p_foot[0], p_foot[2], atan2(R_hip[2, 0], R_hip[0, 0])])
+        c, f, t = tasks
+        target = concatenate((c._target, f._target, t._target))
+        target_vel = concatenate((c._target_vel, f._target_vel, t._target_vel))
+        rhs = kd * (target_vel - J.dot(v)) - kp * (pos - target) - bias
+        return M.dot(dgesv(J, rhs)[2]) + nle
+
+    return step
+
+
+def time_floor(scenario: Scenario, samples: int, warmup: int = 50) -> dict[str, float]:
+    """Median and p90 [us] of `fused_fl_single` over the single-support states, timed as
+    `time_solvers` times a solver."""
+    step, seq = fused_fl_single(scenario), scenario.states["single"]
+    clock, ns = time.perf_counter_ns, []
+    for i in range(warmup + samples):
+        q, v, _ = seq[i % len(seq)]
+        scenario.set_targets("single", i % len(seq))
+        t0 = clock()
+        step(q, v)
+        t1 = clock()
+        if i >= warmup:
+            ns.append(t1 - t0)
+    return {"median_us": _percentile_us(ns, 50), "p90_us": _percentile_us(ns, 90)}
+
+
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off inside (and restored after).
+
+    A control step creates no reference cycles (tests/test_solvers.py), so nothing
+    accumulates; this keeps the collector's passes over the bench's own objects out of
+    the samples. Measured here over 24000 steps with it on: 119 young-generation
+    passes of ~250 us and one full pass of 24 ms, which were the p99.9 and max of the
+    table. A walking run triggers ~3 young passes in 20000 ticks (0.1 ms in all).
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def _percentile_us(ns: list[int], pct: float) -> float:
@@ -384,15 +473,19 @@ def run(args: argparse.Namespace) -> int:
             raise UnknownNameError("solver", name, available_solvers())
     scenario = biped_scenario()
     warmup = min(50, samples)
-    timed = time_solvers(scenario, args.solvers, samples, warmup)
+    with collector_paused():
+        timed = time_solvers(scenario, args.solvers, samples, warmup)
+        floor = time_floor(scenario, samples, warmup)
+        stages = time_stages(scenario, args.solvers, samples) if args.stages else None
     result: dict[str, Any] = {
         "samples": samples,
         "model_update": timed.pop("model_update"),
         "solvers": timed,
+        "floor": {"fl_single_fused": floor},
         "machine": machine(),
     }
-    if args.stages:
-        result["stages"] = time_stages(scenario, args.solvers, samples)
+    if stages is not None:
+        result["stages"] = stages
     result["simulator"] = {"skipped": "--no-sim"} if args.no_sim else simulator(args.quick)
     seconds = 0.5 if args.quick else args.walk_seconds
     result["walk"] = {"skipped": "--no-sim"} if args.no_sim else walk_rtf(args.solvers, seconds)
@@ -419,6 +512,9 @@ def run(args: argparse.Namespace) -> int:
             ref = f"{r['reference_us']:>6.1f}" if phase == "all" else ""
             values = "".join(f"{p[c]:>10.1f}" for c in cols)
             print(f"{name:<12} {phase:>8}{values} {ref}{fail}")
+    fused = result["floor"]["fl_single_fused"]
+    print(f"{'fl fused':<12} {'single':>8}{fused['median_us']:>10.1f}{fused['p90_us']:>10.1f}"
+          "   (floor: the same step by hand, no framework; see fused_fl_single)")  # fmt: skip
     if "stages" in result:
         print("stages of a step, medians [us] (the tasks timed alone, see time_stages)")
         print(f"{'':<12} {'phase':>8}" + "".join(f"{s:>9}" for s in STAGES))

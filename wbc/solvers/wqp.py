@@ -159,8 +159,10 @@ class ProxqpBackend:
             # Keeps the preconditioner of the first tick: recomputing it costs ~60 us.
             qp.update(p.H, p.g, p.A, p.b, *self._rows(p))
             qp.solve()
-            if self._accepted(qp.results.info):
-                return qp.results.x.copy(), int(qp.results.info.iter)
+            results = qp.results  # each binding attribute access costs ~0.2-0.4 us
+            info = results.info
+            if self._accepted(info):
+                return results.x.copy(), int(info.iter)
             # A warm start far from the new solution (the active set or the locks of
             # hqp changed) can make ProxQP stop early or report infeasibility: retry cold.
         iterations, first = 0, None

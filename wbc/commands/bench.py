@@ -284,7 +284,8 @@ def time_solvers(
     phases; "model_update" times `RobotModel.update` alone the same way. Wall time
     (perf_counter) is the figure; the median of the thread's CPU time is beside it.
     After every step a fixed numpy workload is timed too ("reference_us": 20 products
-    of 5 x 5 matrices, ~14 us on an idle core): it gauges how loaded the machine was
+    ``A @ A`` of 5 x 5 matrices, 38 us on an idle core here with numpy 2.4, where
+    ``@`` costs ~1.7 us and ``.dot`` ~0.8): it gauges how loaded the machine was
     during that solver's run.
     """
     import numpy as np

@@ -239,11 +239,14 @@ class FrameTask(_TrackingTask):
 
 @register_task("posture")
 class PostureTask(_TrackingTask):
-    """Joint positions q[joints] -> target (needs nq == nv: revolute/prismatic joints).
+    """Positions of 1-DoF (revolute, prismatic) joints -> target.
 
     Args:
         name: task name.
-        joints: indices into q (and v); None for all. `na` of the robot is not needed.
+        joints: their indices into v; None for all. `na` of the robot is not needed.
+        q_indices: their indices into q; None when they equal `joints` (nq == nv, a
+            fixed base). With a free-flyer base (nq = nv + 1) a joint's q index is its
+            v index + 1 (pinocchio's ``model.joints[j].idx_q`` and ``idx_v``).
         kp, kd, force_kp, force_kd, target, target_vel, target_acc, weights: as for
             `ComTask`, in joint units ([rad], [N m] for the force form).
         nv: number of joints when `joints` is None (the dimension of the task).
@@ -254,6 +257,7 @@ class PostureTask(_TrackingTask):
         name: str = "posture",
         *,
         joints: Sequence[int] | None = None,
+        q_indices: Sequence[int] | None = None,
         nv: int | None = None,
         kp: Gain = 0.0,
         kd: Gain = 0.0,
@@ -273,7 +277,13 @@ class PostureTask(_TrackingTask):
         self.joints = tuple(int(j) for j in joints)
         if not self.joints or min(self.joints) < 0 or len(set(self.joints)) != len(self.joints):
             raise InvalidParameterError(f"joints must be distinct indices >= 0, got {joints!r}")
-        self._sel = axis_selector(self.joints)
+        self.q_indices = self.joints if q_indices is None else tuple(int(i) for i in q_indices)
+        if len(self.q_indices) != len(self.joints) or min(self.q_indices) < 0:
+            raise InvalidParameterError(
+                f"q_indices must be {len(self.joints)} indices >= 0 (one per joint), "
+                f"got {q_indices!r}"
+            )
+        self._sel = axis_selector(self.q_indices)
         self._J: np.ndarray | None = None
         super().__init__(
             name,
@@ -291,10 +301,16 @@ class PostureTask(_TrackingTask):
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         J = self._J
         if J is None or J.shape[1] != state.nv:
-            if state.q.shape != state.v.shape or max(self.joints) >= state.nv:
+            nq = state.q.shape[0]
+            if max(self.joints) >= state.nv or max(self.q_indices) >= nq:
                 raise InvalidParameterError(
-                    f"{self.name}: joints {self.joints} need nq == nv > {max(self.joints)}, "
-                    f"got nq={state.q.shape[0]}, nv={state.nv}"
+                    f"{self.name}: joints {self.joints} (q indices {self.q_indices}) out of "
+                    f"range for nq={nq}, nv={state.nv}"
+                )
+            if nq != state.nv and self.q_indices == self.joints:
+                raise InvalidParameterError(
+                    f"{self.name}: nq={nq} != nv={state.nv} (a floating base?): give "
+                    f"q_indices, the joints' indices into q"
                 )
             J = np.zeros((self.dim, state.nv))
             J[np.arange(self.dim), self.joints] = 1.0

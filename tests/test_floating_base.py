@@ -17,7 +17,7 @@ from wbc.exceptions import InvalidParameterError
 from wbc.model import Contact, RobotModel
 from wbc.solvers import get_solver
 from wbc.stack import Stack
-from wbc.tasks.generic import ComTask, FrameTask, TorqueTask
+from wbc.tasks.generic import ComTask, FrameTask, PostureTask, TorqueTask
 
 FEET = ("rleg_effector_body", "lleg_effector_body")
 HAND = "rarm_effector_body"
@@ -97,3 +97,24 @@ def test_friction_cones_bind_on_a_floating_base(name: str) -> None:
     ratios = [np.abs(f[:2]).max() / f[2] for f in sol.forces.values()]
     assert max(ratios) == pytest.approx(0.3 / np.sqrt(2.0), abs=1e-6)
     assert sol.violation <= 1e-6
+
+
+def test_posture_of_a_floating_base_robot() -> None:
+    """PostureTask with q_indices (a joint's q index = its v index + 1 after the free
+    flyer): e = q[q_indices] - target, and J v is its rate (finite differences along
+    pin.integrate); without q_indices nq != nv is refused."""
+    robot, q, v = humanoid()
+    model = robot.model
+    joints = [model.joints[j].idx_v for j in range(2, model.njoints)]
+    q_indices = [model.joints[j].idx_q for j in range(2, model.njoints)]
+    assert q_indices == [i + 1 for i in joints]
+    target = pin.neutral(model)[q_indices]
+    task = PostureTask(joints=joints, q_indices=q_indices, target=target, kp=1.0)
+    e, J, bias = task.residual(robot.update(q, v))
+    np.testing.assert_array_equal(e, q[q_indices] - target)
+    dt = 1e-7
+    e2, _, _ = task.residual(robot.update(pin.integrate(model, q, v * dt), v))
+    np.testing.assert_allclose((e2 - e) / dt, J @ v, atol=1e-6)
+    assert not bias.any()
+    with pytest.raises(InvalidParameterError, match="q_indices"):
+        PostureTask(joints=joints, target=target).residual(robot.update(q, v))

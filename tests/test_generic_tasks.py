@@ -108,8 +108,10 @@ def test_bad_arguments() -> None:
         OrientationTask("t", frame="hip", normal=(1, 0, 0), reference=(2, 0, 0))
     with pytest.raises(InvalidParameterError, match="joints"):
         PostureTask(joints=(1, 1))
-    with pytest.raises(InvalidParameterError, match="nq == nv"):
+    with pytest.raises(InvalidParameterError, match="out of range"):
         PostureTask(joints=(7,)).compute(ROBOT.update(biped.STANDING, np.zeros(5)))
+    with pytest.raises(InvalidParameterError, match="q_indices"):
+        PostureTask(joints=(1, 2), q_indices=(2,))
 
 
 def test_registered_types() -> None:

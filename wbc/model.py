@@ -21,7 +21,7 @@ restricted to the base contact's axes (F_i: the active contacts' forces in world
 
 The core knows no robot: frames and contacts are named by the user. A floating base
 only changes `actuation` (S = [0; I]) and forbids a base contact; the QP solvers take
-S as given.
+S as given (tests/test_floating_base.py: pinocchio's sample humanoid).
 """
 
 from __future__ import annotations

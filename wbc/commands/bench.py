@@ -246,8 +246,9 @@ def collector_paused() -> Iterator[None]:
     A control step creates no reference cycles (tests/test_solvers.py), so nothing
     accumulates; this keeps the collector's passes over the bench's own objects out of
     the samples. Measured here over 24000 steps with it on: 119 young-generation
-    passes of ~250 us and one full pass of 24 ms, which were the p99.9 and max of the
-    table. A walking run triggers ~3 young passes in 20000 ticks (0.1 ms in all).
+    passes of ~250 us and one full pass of 24 ms; paused, the p99 of nullspace fell
+    from 395 to 188 us and the max steps from 1-20 ms to 0.2-0.6 ms. A walking run
+    triggers ~3 young passes in 20000 ticks (0.1 ms in all).
     """
     enabled = gc.isenabled()
     gc.disable()

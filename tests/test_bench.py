@@ -75,9 +75,21 @@ def test_fused_floor_step_equals_fl() -> None:
 
 
 def test_walk_real_time_factor(capsys: pytest.CaptureFixture[str]) -> None:
-    out = bench.walk_rtf(["fl"], 0.02)
+    lines: list[str] = []
+    out = bench.walk_rtf(["fl"], 0.02, lines.append)
     assert out["fl"]["rtf"] > 0 and out["fl"]["outcome"] == "ok"
     assert out["fl"]["sim_time"] == pytest.approx(0.02, abs=2e-4)
+    assert lines == [f"fl: real-time factor {out['fl']['rtf']:.3f}"]
+
+
+def test_progress_goes_to_stderr(capsys: pytest.CaptureFixture[str]) -> None:
+    parser = argparse.ArgumentParser()
+    bench.configure(parser)
+    assert bench.run(parser.parse_args(["--samples", "2", "--no-sim", "--json"])) == 0
+    captured = capsys.readouterr()
+    json.loads(captured.out)  # stdout is the JSON alone
+    assert "[bench] timing fl, nullspace, wqp, hqp" in captured.err
+    assert "[bench] done" in captured.err
 
 
 def test_table_and_solver_selection(capsys: pytest.CaptureFixture[str]) -> None:

@@ -473,11 +473,19 @@ def run(args: argparse.Namespace) -> int:
             from wbc.exceptions import UnknownNameError
 
             raise UnknownNameError("solver", name, available_solvers())
+    t0 = time.perf_counter()
+
+    def say(line: str) -> None:  # progress on stderr: stdout stays the table or the JSON
+        print(f"[bench] {line} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+
     scenario = biped_scenario()
     warmup = min(50, samples)
+    say(f"timing {', '.join(args.solvers)}: {samples} steps per phase each")
     with collector_paused():
         timed = time_solvers(scenario, args.solvers, samples, warmup)
         floor = time_floor(scenario, samples, warmup)
+        if args.stages:
+            say("timing the stages of a step")
         stages = time_stages(scenario, args.solvers, samples) if args.stages else None
     result: dict[str, Any] = {
         "samples": samples,
@@ -488,9 +496,15 @@ def run(args: argparse.Namespace) -> int:
     }
     if stages is not None:
         result["stages"] = stages
-    result["simulator"] = {"skipped": "--no-sim"} if args.no_sim else simulator(args.quick)
     seconds = 0.5 if args.quick else args.walk_seconds
-    result["walk"] = {"skipped": "--no-sim"} if args.no_sim else walk_rtf(args.solvers, seconds)
+    if args.no_sim:
+        result["simulator"] = result["walk"] = {"skipped": "--no-sim"}
+    else:
+        say("timing the simulator")
+        result["simulator"] = simulator(args.quick)
+        say(f"closed-loop walks of {seconds:g} s simulated time per solver")
+        result["walk"] = walk_rtf(args.solvers, seconds, say)
+    say("done")
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         print()
@@ -536,9 +550,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def walk_rtf(solvers: list[str], seconds: float) -> dict[str, Any]:
+def walk_rtf(
+    solvers: list[str], seconds: float, progress: Callable[[str], None] | None = None
+) -> dict[str, Any]:
     """Closed-loop real-time factor (simulated / wall time) of each solver walking from
-    the SLIP fixed point at the paper's 0.1 ms control period."""
+    the SLIP fixed point at the paper's 0.1 ms control period; `progress` gets a line
+    per solver."""
     from wbc.apps.walk import walk
     from wbc.tasks.walking import WalkingParams, slip_gait
 
@@ -558,4 +575,6 @@ def walk_rtf(solvers: list[str], seconds: float) -> dict[str, Any]:
             "wall_time": r.wall_time,
             "outcome": r.outcome.value,
         }
+        if progress is not None:
+            progress(f"{name}: real-time factor {out[name]['rtf']:.3f}")
     return out

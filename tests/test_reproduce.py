@@ -85,6 +85,16 @@ def test_cli_bad_steps_exit_2(capsys):
     assert "--steps" in capsys.readouterr().err
 
 
+def test_cli_help_states_the_default_steps():
+    import argparse
+
+    from wbc.commands import reproduce as command
+
+    parser = argparse.ArgumentParser()
+    command.configure(parser)
+    assert f"(default {R.DEFAULT_STEPS})" in parser.format_help()
+
+
 def test_a_run_that_raises_is_reported(monkeypatch, tmp_path):
     real = R.walk
 

@@ -44,8 +44,10 @@ from wbc.sim.slip_poincare import GaitMetrics, gait_metrics
 from wbc.tasks.walking import SOLVER_NAMES, SlipGait, WalkingParams, slip_gait
 
 PAPER = "Walking control of fully actuated robots based on the Bipedal SLIP model"
-#: steps per run by default: 20 took 10.5 min on 2 shared cores, over the 10 min budget
-DEFAULT_STEPS = 15
+#: steps per run by default: with 20, fl, wqp and hqp converge on the VLO section within
+#: the run (15 left them settling, nullspace not yet converging); 4.2 min on 2 idle
+#: cores (2026-12-18), 10.5 min when the cores were shared with other jobs
+DEFAULT_STEPS = 20
 #: energy gains of the Fig. 11/12 study [1/s] (module docstring)
 ENERGY_GAINS = (0.0, 2.0, 10.0)
 #: the solvers of the paper's energy study (Fig. 11: fl, Fig. 12: nullspace)

@@ -21,7 +21,7 @@ QUICK_STEPS = 2
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the options of `wbc reproduce`."""
     parser.add_argument("--out", default="results", metavar="DIR", help="output (results/)")
-    parser.add_argument("--steps", metavar="N", help="steps per run (default 15)")
+    parser.add_argument("--steps", metavar="N", help="steps per run (default 20)")
     parser.add_argument("--jobs", default="2", metavar="J", help="worker processes (2)")
     parser.add_argument(
         "--solvers", nargs="+", metavar="S", help="fl nullspace wqp hqp (default all)"

@@ -299,7 +299,7 @@ class StackEquations:
         return iter(self.levels)
 
     def __len__(self) -> int:
-        return len(self.levels)
+        return len(self._lay.levels)
 
     def __getitem__(self, i: int) -> LevelEquations:
         return self.levels[i]

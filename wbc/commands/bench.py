@@ -484,9 +484,10 @@ def run(args: argparse.Namespace) -> int:
     with collector_paused():
         timed = time_solvers(scenario, args.solvers, samples, warmup)
         floor = time_floor(scenario, samples, warmup)
+        stages = None
         if args.stages:
             say("timing the stages of a step")
-        stages = time_stages(scenario, args.solvers, samples) if args.stages else None
+            stages = time_stages(scenario, args.solvers, samples)
     result: dict[str, Any] = {
         "samples": samples,
         "model_update": timed.pop("model_update"),

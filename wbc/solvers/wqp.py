@@ -41,7 +41,7 @@ import numpy as np
 import qpsolvers
 from proxsuite import proxqp
 
-from wbc.constraints import ConstraintRows, Rows
+from wbc.constraints import ConstraintRows, Rows, violation
 from wbc.exceptions import (
     InvalidParameterError,
     NoSolutionFound,
@@ -78,13 +78,9 @@ _ACCEPTED = (proxqp.PROXQP_SOLVED, proxqp.PROXQP_SOLVED_CLOSEST_PRIMAL_FEASIBLE)
 
 
 def _violation(p: QpProblem, x: np.ndarray) -> float:
-    """Largest violation of the constraints of `p` at x."""
-    Cx = p.C.dot(x)
-    return max(
-        float(np.max(np.abs(p.A.dot(x) - p.b), initial=0.0)),
-        float(np.max(Cx - p.u, initial=0.0)),
-        float(np.max(p.l - Cx, initial=0.0)),
-    )
+    """Largest violation of the constraints of `p` at x (equalities, then the rows)."""
+    equality = float(np.max(np.abs(p.A.dot(x) - p.b), initial=0.0))
+    return max(equality, violation((p.C, p.l, p.u), x))
 
 
 class ProxqpBackend:

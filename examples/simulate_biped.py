@@ -19,6 +19,7 @@ import numpy as np
 
 from wbc.sim.bench import WALK_POSTURE, SteppingPD
 from wbc.sim.hybrid import EventKind, HybridSimulator, SimConfig, SimState
+from wbc.sim.loop import ClosedLoop
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -31,7 +32,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
 
     sim = HybridSimulator(config=SimConfig(double_support=args.method))
-    log = sim.run(SteppingPD(), SimState(q=WALK_POSTURE, v=np.zeros(5)), args.duration)
+    log = ClosedLoop(SteppingPD(), sim).run(SimState(q=WALK_POSTURE, v=np.zeros(5)), args.duration)
 
     print(f"outcome: {log.outcome.name} at t = {log.t[-1]:.4f} s, {len(log)} samples")
     for e in log.events:

@@ -26,6 +26,7 @@ import pinocchio as pin
 from wbc import checks
 from wbc.sim.biped import NQ, Biped, from_segment_angles
 from wbc.sim.hybrid import ControlOutput, EventKind, HybridSimulator, Mode, SimState
+from wbc.sim.loop import ClosedLoop
 
 __all__ = ["HOLD_POSTURE", "WALK_POSTURE", "HoldPD", "SteppingPD", "simulator_benchmark"]
 
@@ -135,10 +136,10 @@ class _Timed:
 
 
 def _measure(controller, q0: np.ndarray, sim_seconds: float) -> dict:
-    sim = HybridSimulator()
     timed = _Timed(controller)
+    loop = ClosedLoop(timed, HybridSimulator())
     t0, c0 = time.perf_counter(), time.process_time()
-    log = sim.run(timed, SimState(q=q0, v=np.zeros(NQ)), sim_seconds)
+    log = loop.run(SimState(q=q0, v=np.zeros(NQ)), sim_seconds)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     periods = len(log) - 1
     return {

@@ -1,6 +1,6 @@
 """Controller wrappers for robustness studies: sensor noise and control delay.
 
-The plant and the template know no controller (DESIGN.md sec. 2), so these wrap any
+The plant and the template know no controller, so these wrap any
 callable ``controller(t, state) -> tau | ControlOutput`` and are themselves such a
 callable. Attributes they do not define are read from the wrapped controller (so a
 wrapped `WalkingController` still exposes ``gait``, ``log``, ...).
@@ -18,7 +18,6 @@ wrapped `WalkingController` still exposes ``gait``, ``log``, ...).
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
@@ -28,10 +27,9 @@ from wbc import checks
 from wbc.exceptions import InvalidParameterError
 from wbc.sim.biped import relabel_torque
 from wbc.sim.hybrid import ControlOutput, Mode, SimState
+from wbc.sim.loop import Controller
 
 __all__ = ["ControlDelay", "ControllerWrapper", "SensorNoise"]
-
-Controller = Callable[[float, SimState], "np.ndarray | ControlOutput"]
 
 
 class ControllerWrapper:

@@ -63,7 +63,7 @@ from __future__ import annotations
 import json
 import math
 from bisect import bisect_right
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum, IntEnum
 from itertools import pairwise
@@ -513,8 +513,6 @@ _TERMINAL = {
     _G_FRIC_STANCE: Outcome.FRICTION_VIOLATION,
     _G_FRIC_FRONT: Outcome.FRICTION_VIOLATION,
 }
-Controller = Callable[[float, SimState], "np.ndarray | ControlOutput"]
-
 
 def _jsonable(x: Any) -> Any:
     if isinstance(x, np.ndarray):
@@ -527,9 +525,9 @@ def _jsonable(x: Any) -> Any:
 class HybridSimulator:
     """Hybrid simulation of the biped under a zero-order-hold torque controller.
 
-    Step-wise use (e.g. from a GUI thread): ``sim.reset(state0)``, then
-    ``events = sim.step(tau_or_output)`` once per control period, reading
-    ``sim.state``; ``sim.finish()`` closes the log. `run` does exactly that.
+    Step-wise use: ``sim.reset(state0)``, then ``events = sim.step(tau_or_output)``
+    once per control period, reading ``sim.state``; ``sim.finish()`` closes the log.
+    `wbc.sim.loop.ClosedLoop` does exactly that with a controller.
 
     Args:
         biped: the robot (its Data is used by the simulator alone); Table II by default.
@@ -725,48 +723,6 @@ class HybridSimulator:
         if self._started and self._outcome is None:
             self._end(Outcome.OK)
         return self._log
-
-    def run(
-        self,
-        controller: Controller,
-        state0: SimState,
-        t_final: float,
-        max_steps: int | None = None,
-        progress: Callable[[float, float], None] | None = None,
-    ) -> SimLog:
-        """Simulate from `state0` until `t_final`, `max_steps` touchdowns, or a terminal guard.
-
-        Args:
-            controller: ``controller(t, state) -> tau`` or `ControlOutput`, called once
-                per control period.
-            state0: initial state.
-            t_final: end time [s] (rounded up to whole control periods).
-            max_steps: stop (Outcome.OK) at the end of the control period of this
-                many-th touchdown.
-            progress: called as ``progress(t, t_final)`` about every 1% of the run.
-
-        Returns:
-            The run's `SimLog` (also `self.log`).
-        """
-        if not callable(controller):
-            raise InvalidParameterError(f"controller must be callable, got {controller!r}")
-        if max_steps is not None and (not isinstance(max_steps, int) or max_steps < 1):
-            raise InvalidParameterError(f"max_steps must be None or an int >= 1, got {max_steps!r}")
-        self.reset(state0)
-        t_final = checks.finite("t_final", t_final)
-        if t_final <= self._t0:
-            raise InvalidParameterError(f"t_final must be > state0.t = {self._t0:g}, got {t_final}")
-        n = math.ceil((t_final - self._t0) / self._T - 1e-9)
-        every = max(1, n // 100)
-        for k in range(n):
-            self.step(controller(self._t, self.state))
-            if self._outcome is not None:
-                break
-            if max_steps is not None and self._step >= max_steps:
-                break
-            if progress is not None and (k + 1) % every == 0:
-                progress(self._t, t_final)
-        return self.finish()
 
     # ------------------------------------------------------------------ discrete dynamics
     def _parse(self, u: Any) -> tuple[np.ndarray, bool]:

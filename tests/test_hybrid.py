@@ -26,6 +26,7 @@ from wbc.sim.hybrid import (
     SimState,
     Terrain,
 )
+from wbc.sim.loop import ClosedLoop
 
 BIPED = B.Biped()
 MG = BIPED.mass * 9.81
@@ -48,7 +49,7 @@ def static_torque(q: np.ndarray, lam) -> np.ndarray:
 
 
 def run(controller, state, t_final, config=None, **kw):
-    return HybridSimulator(config=config, **kw).run(controller, state, t_final)
+    return ClosedLoop(controller, HybridSimulator(config=config, **kw)).run(state, t_final)
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +96,7 @@ def test_double_support_conserves_energy_and_holds_the_chain(method):
     v12 = np.linalg.solve(biped.hip_jacobian(q)[:, :2], [0.0, 0.5])
     v = biped.closed_chain(q, ZERO)[0] @ np.array([v12[0], v12[1], -v12.sum()])
     sim = HybridSimulator(biped, SimConfig(double_support=method, terminal_guards=False))
-    log = sim.run(zero_torque, SimState(q=q, v=v, mode=Mode.DOUBLE), 1.0)
+    log = ClosedLoop(zero_torque, sim).run(SimState(q=q, v=v, mode=Mode.DOUBLE), 1.0)
     assert log.outcome is Outcome.OK and np.all(log.mode == Mode.DOUBLE)
     assert log.kinetic.max() > 5.0
     energy = log.total_energy
@@ -173,7 +174,9 @@ def test_impact_loss_matches_eq6_at_the_event():
     """A free fall onto the ground under constant torque; loss compared with Biped.impact."""
     tau = BIPED.gravity_torque(HOLD_POSTURE) + np.array([0, 0, -5.0, 0, 0])
     sim = HybridSimulator()
-    log = sim.run(lambda t, s: tau, SimState(q=HOLD_POSTURE, v=ZERO), 0.5, max_steps=1)
+    log = ClosedLoop(lambda t, s: tau, sim).run(
+        SimState(q=HOLD_POSTURE, v=ZERO), 0.5, max_steps=1
+    )
     (td,) = log.events_of(EventKind.TOUCHDOWN)
     assert log.outcome is Outcome.OK and sim.state.mode is Mode.DOUBLE and sim.state.step == 1
     d = td.details

@@ -35,9 +35,8 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
@@ -45,7 +44,6 @@ from typing import Any
 
 import numpy as np
 
-import wbc.apps.walk as walk_module
 from wbc import checks
 from wbc.apps.walk import walk
 from wbc.exceptions import InvalidParameterError, UnknownNameError
@@ -208,36 +206,14 @@ def trunk_push(
     return ExternalForce("hip", (impulse / duration, 0.0), t_start, duration, offset)
 
 
-@contextmanager
-def _wrapped_controller(wrap: Callable | None) -> Iterator[None]:
-    """Let `walk` build its controller wrapped by `wrap` (walk has no hook for it)."""
-    if wrap is None:
-        yield
-        return
-    original, built = walk_module.WalkingController, []
-
-    def build(*args: Any, **kwargs: Any) -> Any:
-        built.append(wrap(original(*args, **kwargs)))
-        return built[-1]
-
-    walk_module.WalkingController = build
-    try:
-        yield
-    finally:
-        walk_module.WalkingController = original
-    if not built:
-        raise RuntimeError("walk() did not build its controller through WalkingController")
-
-
 def run_case(case: Case, gait: SlipGait) -> dict[str, Any]:
     """Walk one case; any exception is recorded as outcome ``"error"``, never raised."""
 
-    def wrap(controller: Any) -> Any:
-        if case.noise != (0.0, 0.0):
-            controller = SensorNoise(controller, *case.noise, seed=case.seed)
-        return ControlDelay(controller, case.delay) if case.delay else controller
-
-    disturbed = case.noise != (0.0, 0.0) or case.delay
+    disturbances: list[Callable[[Any], Any]] = []
+    if case.noise != (0.0, 0.0):
+        disturbances.append(lambda c: SensorNoise(c, *case.noise, seed=case.seed))
+    if case.delay:
+        disturbances.append(lambda c: ControlDelay(c, case.delay))
     t0 = time.perf_counter()
     try:
         plant = BipedParams()
@@ -251,18 +227,18 @@ def run_case(case: Case, gait: SlipGait) -> dict[str, Any]:
         config = None
         if case.ground_tolerance is not None:
             config = SimConfig(ground_tolerance=case.ground_tolerance)
-        with _wrapped_controller(wrap if disturbed else None):
-            r = walk(
-                WalkingParams.for_solver(case.solver),
-                case.steps,
-                gait=model_gait(model, gait),
-                plant=plant,
-                model=model,
-                forces=forces,
-                terrain=terrain,
-                config=config,
-                progress=lambda _line: None,
-            )
+        r = walk(
+            WalkingParams.for_solver(case.solver),
+            case.steps,
+            gait=model_gait(model, gait),
+            plant=plant,
+            model=model,
+            forces=forces,
+            terrain=terrain,
+            config=config,
+            progress=lambda _line: None,
+            disturbances=disturbances,
+        )
     except Exception as exc:  # one run must not end the study; the error is reported
         return {
             "outcome": "error",

@@ -10,16 +10,17 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from wbc import checks
-from wbc.exceptions import InvalidParameterError, WbcError
+from wbc.exceptions import InvalidParameterError
 from wbc.sim.biped import Biped, BipedParams
 from wbc.sim.gait import StepMetrics, converged_fixed_point, step_metrics
-from wbc.sim.hybrid import EventKind, HybridSimulator, Mode, Outcome, SimConfig, SimLog
+from wbc.sim.hybrid import Event, EventKind, HybridSimulator, Mode, Outcome, SimConfig, SimLog
+from wbc.sim.loop import ClosedLoop, Controller
 from wbc.tasks.walking import SlipGait, WalkingController, WalkingParams, initial_state, slip_gait
 
 
@@ -145,6 +146,7 @@ def walk(
     terrain=None,
     progress: Callable[[str], None] | None = None,
     max_time: float | None = None,
+    disturbances: Sequence[Callable[[Controller], Controller]] = (),
 ) -> WalkResult:
     """Walk `steps` steps (VLO to VLO) from the SLIP fixed point.
 
@@ -157,6 +159,10 @@ def walk(
         progress: called with one line per step (default: print to stderr);
             pass ``lambda s: None`` for silence.
         max_time: simulated-time limit [s] (default 1 s per step + 1 s).
+        disturbances: controller wrappers applied in order, innermost first, e.g.
+            ``[partial(SensorNoise, std_q=1e-3, std_v=1e-2), partial(ControlDelay,
+            periods=2)]`` (`wbc.sim.disturbances`); pushes are `forces`, the ground
+            is `terrain`.
 
     Returns:
         The result; a fall or divergence is its `outcome`, never an exception.
@@ -171,21 +177,22 @@ def walk(
     steps = int(checks.positive("steps", steps))
     if max_time is not None:
         max_time = checks.positive("max_time", max_time, "[s]")
+    for wrap in disturbances:
+        if not callable(wrap):
+            raise InvalidParameterError(f"disturbances must be callables, got {wrap!r}")
     gait = gait or slip_gait()
-    controller = WalkingController(params, gait=gait, biped=model or plant)
+    walking = WalkingController(params, gait=gait, biped=model or plant)
+    controller = walking
+    for wrap in disturbances:
+        controller = wrap(controller)
     sim = HybridSimulator(Biped(plant), config=config, terrain=terrain, forces=forces)
+    loop = ClosedLoop(controller, sim)
     say = progress or (lambda line: print(line, file=sys.stderr, flush=True))
     t_limit = max_time if max_time is not None else 1.0 + 1.0 * steps
     t0 = time.perf_counter()
-    sim.reset(initial_state(controller))
-    state = sim.state
-    while sim.outcome is None:
-        try:
-            command = controller(state.t, state)
-        except WbcError as exc:  # e.g. NoSolutionFound: a typed outcome, not a crash
-            sim.abort(error=type(exc).__name__, message=str(exc))
-            break
-        for e in sim.step(command):
+
+    def report(events: list[Event]) -> None:
+        for e in events:
             if e.kind is EventKind.TOUCHDOWN:
                 say(
                     f"[{params.solver}] step {e.details['step']:3d}  t = {e.t:6.3f} s  "
@@ -193,10 +200,9 @@ def walk(
                     f"impact loss = {e.details['energy_loss']:6.2f} J  "
                     f"wall = {time.perf_counter() - t0:6.1f} s"
                 )
-        state = sim.state
-        if state.step > steps or state.t >= t_limit:
-            break
-    log = sim.finish()
+
+    state0 = initial_state(walking)
+    log = loop.run(state0, state0.t + t_limit, max_steps=steps + 1, on_events=report)
     wall = time.perf_counter() - t0
     if sim.outcome is not Outcome.OK and sim.outcome is not None:
         say(f"[{params.solver}] stopped: {sim.outcome.value} at t = {log.t[-1]:.3f} s")
@@ -205,7 +211,7 @@ def walk(
         params=params,
         gait=gait,
         log=log,
-        controller_log=controller.log.arrays(),
+        controller_log=walking.log.arrays(),
         steps=metrics,
         wall_time=wall,
         biped=plant,

@@ -20,7 +20,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from wbc.commands.slip import _save, write_figures
+from wbc.apps.output import save_figure
+from wbc.commands.slip import write_figures
 from wbc.sim.biped import Biped
 from wbc.sim.hybrid import Mode, Outcome
 from wbc.sim.slip import SlipResult, simulate, vlo_state
@@ -112,7 +113,7 @@ def configurations(
         title=f"Fig. 6: configurations every {every * 1e3:g} ms, {label(result)}{_status(result)}",
     )
     ax.legend(loc="upper right", fontsize="small")
-    return _save(fig, Path(path))
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------- Fig. 7
@@ -147,7 +148,7 @@ def com_height(
     top.legend(fontsize="small", loc="upper center", ncols=3)
     bottom.axhline(0.0, color="k", lw=0.8)
     bottom.set(xlabel="t [s]", ylabel="z - z_SLIP [mm]", title="deviation over the whole run")
-    return _save(fig, Path(path))
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------------- Fig. 8
@@ -194,7 +195,7 @@ def spring_forces(result: WalkResult, path: str | Path, slip: SlipResult | None 
         f" {label(result)}{_status(result)}",
     )
     ax.legend(fontsize="small", ncols=5, loc="upper left")
-    return _save(fig, Path(path))
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- Fig. 11/12
@@ -224,7 +225,7 @@ def energy(results: Sequence[WalkResult], path: str | Path) -> Path:
     )
     top.legend(fontsize="small")
     bottom.set(xlabel="t [s]", ylabel="robot kinetic +\npotential [J]")
-    return _save(fig, Path(path))
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- Fig. 13/14
@@ -256,7 +257,7 @@ def poincare(result: WalkResult, path: str | Path, last: int = 5) -> Path:
         f" {result.params.solver}{_status(result)}",
     )
     ax.legend(fontsize="small")
-    return _save(fig, Path(path))
+    return save_figure(fig, path)
 
 
 # ---------------------------------------------------------------- one run

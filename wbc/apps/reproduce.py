@@ -34,8 +34,8 @@ import numpy as np
 
 from wbc import checks
 from wbc.apps import figures
+from wbc.apps.output import json_safe
 from wbc.apps.walk import WalkResult, walk
-from wbc.commands.walk import _finite
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.sim.gait import converged_fixed_point
 from wbc.sim.hybrid import EventKind, Outcome
@@ -221,7 +221,7 @@ def reproduce(
         for r in done_runs:
             r.result.log.save(out / "logs" / f"{r.name}.npz")
     summaries = {r.name: r.summary if r.result else {"error": r.error} for r in runs}
-    (out / "summary.json").write_text(json.dumps(_finite(summaries), indent=1))
+    (out / "summary.json").write_text(json.dumps(json_safe(summaries), indent=1))
     wall = time.perf_counter() - t0
     report = out / "report.md"
     report.write_text(_report(runs, gait, slip, paths, steps, jobs, wall, out))

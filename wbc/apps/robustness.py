@@ -761,7 +761,7 @@ def figures(study: Study, out: str | Path) -> list[Path]:
     from matplotlib.figure import Figure
 
     from wbc.apps.figures import COLORS
-    from wbc.commands.slip import _save
+    from wbc.apps.output import save_figure
 
     out, paths, res = Path(out), [], study.results
     cases = list(
@@ -778,7 +778,7 @@ def figures(study: Study, out: str | Path) -> list[Path]:
         ax.set_ylabel("largest impulse walked through [N s]")
         ax.legend()
         fig.tight_layout()
-        paths.append(_save(fig, out / "push.png"))
+        paths.append(save_figure(fig, out / "push.png"))
     panels = [
         (k, name, lambda e, name=name: e.get("parameter", name) == name)
         for k in ("mismatch", "noise", "delay", "terrain")
@@ -802,16 +802,16 @@ def figures(study: Study, out: str | Path) -> list[Path]:
         axes[1, 0].set_ylabel("VLO z shift [mm]")
         axes[0, 0].legend()
         fig.tight_layout()
-        paths.append(_save(fig, out / "disturbances.png"))
+        paths.append(save_figure(fig, out / "disturbances.png"))
     return paths
 
 
 def to_json(study: Study) -> dict[str, Any]:
     """One object per solver: its plan and sections (SI units; inf and NaN as null)."""
-    from wbc.commands.walk import _finite
+    from wbc.apps.output import json_safe
 
     plan = asdict(study.plan)
-    return _finite({s: {"plan": plan, **r} for s, r in study.results.items()})
+    return json_safe({s: {"plan": plan, **r} for s, r in study.results.items()})
 
 
 def soak_markdown(result: dict[str, dict[str, Any]]) -> str:

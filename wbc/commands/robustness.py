@@ -65,7 +65,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from wbc import checks
     from wbc.apps import robustness as R
-    from wbc.commands.walk import _finite
+    from wbc.apps.output import json_safe
     from wbc.exceptions import InvalidParameterError
     from wbc.tasks.walking import SOLVER_NAMES
 
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if args.soak is not None:
         steps = checks.positive("--soak", args.soak)
         result = R.soak(solvers, steps, jobs=int(jobs))
-        text = json.dumps(_finite(result), indent=1)
+        text = json.dumps(json_safe(result), indent=1)
         if out:
             out.mkdir(parents=True, exist_ok=True)
             (out / "soak.json").write_text(text)

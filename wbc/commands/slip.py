@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from wbc.apps.output import save_figure
+
 if TYPE_CHECKING:  # heavy imports stay inside run() so that `wbc --help` is fast
     from wbc.sim.slip import SlipParams
     from wbc.sim.slip_poincare import FixedPoint, GaitMap
@@ -175,14 +177,6 @@ def gait_map_dict(gmap: GaitMap) -> dict[str, Any]:
     }
 
 
-def _save(fig: Any, path: Path) -> Path:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)  # Agg, no global pyplot state: safe headless and in tests
-    fig.savefig(path, dpi=110)
-    return path
-
-
 def write_figures(
     params: SlipParams, fps: list[FixedPoint], out_dir: str | Path, steps: int = 6
 ) -> list[Path]:
@@ -219,7 +213,7 @@ def write_figures(
     ax.axhline(params.z_touchdown, color="0.6", ls="--", lw=0.8, label="l0 sin(alpha)")
     ax.set(xlabel="x [m]", ylabel="z [m]", title=title)
     ax.legend(loc="lower right", fontsize="small")
-    paths.append(_save(fig, out / "slip_com_path.png"))
+    paths.append(save_figure(fig, out / "slip_com_path.png"))
 
     fig = Figure(figsize=(8, 3.5), layout="constrained")
     ax = fig.add_subplot()
@@ -229,7 +223,7 @@ def write_figures(
     ax.axhline(params.m * params.g, color="0.6", lw=0.8, label="m g")
     ax.set(xlabel="t [s]", ylabel="vertical GRF [N]", title="vertical ground reaction force")
     ax.legend(fontsize="small")
-    paths.append(_save(fig, out / "slip_grf.png"))
+    paths.append(save_figure(fig, out / "slip_grf.png"))
 
     pts, outcome = poincare_iterates(params, u + np.array(_PERTURBATION), 60)
     fig = Figure(figsize=(5, 4.5), layout="constrained")
@@ -243,7 +237,7 @@ def write_figures(
             ax.plot([f.theta for f in sel], [f.z for f in sel], marker, label=label)
     ax.set(xlabel="theta [rad]", ylabel="z [m]", title="VLO Poincare section")
     ax.legend(fontsize="small")
-    paths.append(_save(fig, out / "slip_poincare.png"))
+    paths.append(save_figure(fig, out / "slip_poincare.png"))
     return paths
 
 
@@ -265,7 +259,7 @@ def write_gait_map_figure(gmap: GaitMap, path: str | Path) -> Path:
         ax.plot(gmap.energies[c], gmap.alphas[b], "kx", label="unstable")
         ax.set(xlabel="E [J]", ylabel="alpha [rad]", title=f"period-1 walking, k = {k:g} N/m")
         ax.legend(fontsize="small", loc="upper left")
-    return _save(fig, Path(path))
+    return save_figure(fig, path)
 
 
 def run(args: argparse.Namespace) -> int:

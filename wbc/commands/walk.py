@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
+
+from wbc.apps.output import json_safe
 
 HELP = "walk the biped on the bipedal SLIP template with one solver"
 
@@ -61,21 +62,10 @@ def run(args: argparse.Namespace) -> int:
         for path in figures.walk_figures(result, out):
             summary.setdefault("figures", []).append(str(path))
     if args.json:
-        print(json.dumps(_finite(summary), indent=2))
+        print(json.dumps(json_safe(summary), indent=2))
     else:
         _print_table(summary)
     return 0 if summary["outcome"] == "ok" else 1
-
-
-def _finite(x):
-    """JSON has no inf/nan: map them to None."""
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_finite(v) for v in x]
-    return x
 
 
 def _print_table(s: dict) -> None:

@@ -70,7 +70,7 @@ from wbc.sim.clik import initial_state as clik_initial_state
 from wbc.sim.hybrid import ControlOutput, Mode, SimState
 from wbc.sim.slip import EnergyControl, SlipParams, simulate, spring_force, vlo_state
 from wbc.sim.slip_poincare import FixedPoint, find_fixed_points
-from wbc.solvers import get_solver
+from wbc.solvers import available_solvers, get_solver
 from wbc.stack import Stack
 from wbc.task import PD_GAINS
 from wbc.tasks.energy import EnergyController
@@ -80,7 +80,8 @@ from wbc.tasks.swing_foot import SwingFootTask
 from wbc.tasks.torque_distribution import TorqueDistributionTask
 from wbc.tasks.trunk import TrunkOrientationTask
 
-SOLVER_NAMES = ("fl", "nullspace", "wqp", "hqp")
+#: the registered solvers (`wbc.solvers.available_solvers`), in table order
+SOLVER_NAMES = tuple(available_solvers())
 DISTRIBUTIONS = ("slip", "weighted")
 LANDINGS = ("ground", "com")
 

@@ -14,11 +14,17 @@ from hypothesis import strategies as st
 
 from wbc.commands.bench import biped_scenario
 from wbc.constraints import CopLimit, FrictionCone, NormalForce, TorqueLimit
-from wbc.exceptions import IKError, NoSolutionFound, SingularStackError, UnknownNameError
+from wbc.exceptions import (
+    IKError,
+    InvalidParameterError,
+    NoSolutionFound,
+    SingularStackError,
+    UnknownNameError,
+)
 from wbc.reduced import contact_dynamics, distribute_torques, projector
 from wbc.sim.biped import Biped
 from wbc.solvers import available_backends, available_solvers, get_solver, solve
-from wbc.solvers.base import torque_norm
+from wbc.solvers.base import Solver, register_solver, torque_norm
 from wbc.solvers.wqp import ProxqpBackend, QpProblem
 from wbc.stack import Stack
 from wbc.tasks.generic import ComTask, FrameTask, OrientationTask, PostureTask, TorqueTask
@@ -59,11 +65,13 @@ def double_stack(torque: bool) -> Stack:
 
 
 def test_registry_and_unknown_names() -> None:
-    assert available_solvers() == ["fl", "hqp", "nullspace", "wqp"]
+    assert available_solvers() == ["fl", "nullspace", "wqp", "hqp"]  # registration order
     with pytest.raises(UnknownNameError) as err:
         get_solver("lqr")
     assert err.value.available == ["fl", "hqp", "nullspace", "wqp"]
     assert "fl, hqp, nullspace, wqp" in str(err.value)
+    with pytest.raises(InvalidParameterError, match="already registered"):
+        register_solver("fl")(type("Other", (Solver,), {"_solve": lambda self, s, x: None}))
     with pytest.raises(UnknownNameError, match="proxqp") as err:
         get_solver("wqp", backend="gurobi")
     assert set(err.value.available) == set(available_backends())

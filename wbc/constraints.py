@@ -188,7 +188,7 @@ class ContactConstraint(Constraint, ABC):
             present[state.base_contact.frame] = state.base_contact
         if self.contacts is None:
             return list(present.values())
-        known = state._cs.known
+        known = state.contact_set.known
         for name in self.contacts:
             if name not in known:
                 raise UnknownNameError("contact", name, sorted(known))
@@ -368,7 +368,7 @@ class ConstraintRows:
         self._plans: dict[tuple, _Plan] = {}
 
     def __call__(self, constraints: Sequence[Constraint], state: State) -> Rows:
-        key = (state._cs, state.nv, state.na, *map(id, constraints))
+        key = (state.contact_set, state.nv, state.na, *map(id, constraints))
         plan = self._plans.get(key)
         if plan is None:
             plan = self._plans[key] = _Plan(constraints, state)

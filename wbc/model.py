@@ -133,7 +133,7 @@ class FrameState:
         return self.J @ self._v
 
 
-class _ContactSet:
+class ContactSet:
     """What depends only on which contacts are active (built once per set, then cached):
     the stacking of Jc and lambda, and the constant parts of the contacts' force maps."""
 
@@ -199,6 +199,8 @@ class State:
             for a fixed base.
         base_contact: the contact through the fixed base, or None.
         info: free-form per-tick data from the caller (e.g. the gait phase).
+        contact_set: the active contacts' layout (`ContactSet`: stacking of Jc and
+            lambda, force maps), shared by every State with the same contacts.
     """
 
     t: float
@@ -220,7 +222,7 @@ class State:
     actuation: np.ndarray
     base_contact: Contact | None = None
     info: dict = field(default_factory=dict)
-    _cs: _ContactSet | None = field(default=None, repr=False)
+    contact_set: ContactSet | None = field(default=None, repr=False)
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -290,7 +292,7 @@ class State:
         """Every contact's force [N] (active contacts, then the base) at x."""
         forces: dict[str, np.ndarray] = {}
         lam = x[self.nv + self.na :]
-        for name, sl in self._cs.offsets.items():
+        for name, sl in self.contact_set.offsets.items():
             forces[name] = lam[sl]
         if self.base_contact is not None:
             A, b = self.force_map(self.base_contact.frame)
@@ -306,7 +308,7 @@ def _inverse_inertia(state: State) -> np.ndarray:
 
 
 def _force_map(state: State, name: str) -> tuple[np.ndarray, np.ndarray]:
-    cs = state._cs
+    cs = state.contact_set
     fixed = cs.maps.get(name)
     if fixed is not None:
         return fixed
@@ -378,7 +380,7 @@ class RobotModel:
                 f"got shape {self.actuation.shape}"
             )
         checks.readonly(self.actuation)
-        self._contact_sets: dict[tuple[str, ...], _ContactSet] = {}
+        self._contact_sets: dict[tuple[str, ...], ContactSet] = {}
         self._no_contact = (checks.readonly(np.zeros((0, self.nv))), checks.readonly(np.zeros(0)))
         # pinocchio >= 4 returns the full symmetric M; older bindings only the upper
         # triangle. Checked once here, so update() pays nothing when M is full.
@@ -398,7 +400,7 @@ class RobotModel:
             for name, fid in zip(names, self._frame_ids, strict=True)
         )
 
-    def contact_set(self, names: Sequence[str]) -> _ContactSet:
+    def contact_set(self, names: Sequence[str]) -> ContactSet:
         """The cached description of the active contacts `names` (validated once)."""
         key = tuple(names)
         cs = self._contact_sets.get(key)
@@ -408,7 +410,7 @@ class RobotModel:
                     raise UnknownNameError("contact", name, list(self.contacts))
             if len(set(key)) != len(key):
                 raise InvalidParameterError(f"active contacts must be distinct, got {key}")
-            cs = self._contact_sets[key] = _ContactSet(self, tuple(self.contacts[n] for n in key))
+            cs = self._contact_sets[key] = ContactSet(self, tuple(self.contacts[n] for n in key))
         return cs
 
     @staticmethod

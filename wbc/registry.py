@@ -1,4 +1,8 @@
-"""Types registered by name and built from plain dicts (the task and constraint types).
+"""Types registered by name: solvers, task types and constraint types.
+
+One mechanism for all three: a class decorator that refuses a name taken by another
+class, names listed in the order they were registered, and an `UnknownNameError`
+listing them for a name that is not there.
 
 ``{"type": NAME, **constructor arguments}`` builds the type registered as NAME; this is
 how `Stack.from_dict` reads tasks and constraints from a parsed TOML/YAML file.
@@ -47,9 +51,16 @@ class TypeRegistry:
 
         return decorate
 
-    def names(self) -> list[str]:
-        """The registered names, sorted."""
-        return sorted(self._types)
+    def names(self, sort: bool = True) -> list[str]:
+        """The registered names, sorted (or in the order they were registered)."""
+        return sorted(self._types) if sort else list(self._types)
+
+    def get(self, type_name: str) -> type:
+        """The class registered as `type_name` (UnknownNameError lists the names)."""
+        try:
+            return self._types[type_name]
+        except (KeyError, TypeError):
+            raise UnknownNameError(self.kind, str(type_name), self.names()) from None
 
     def build(self, spec: Mapping[str, Any]) -> Any:
         """An instance from ``{"type": ..., **constructor arguments}``."""

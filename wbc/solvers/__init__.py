@@ -18,15 +18,20 @@ Unknown solver or QP backend names raise UnknownNameError listing the available 
 
 from __future__ import annotations
 
+import importlib
 import inspect
 from typing import Any
 
 from wbc.exceptions import UnknownNameError
 from wbc.model import State
-from wbc.solvers import fl, hqp, nullspace, wqp  # noqa: F401  (they register themselves)
-from wbc.solvers.base import _SOLVERS, Solution, Solver, register_solver
-from wbc.solvers.wqp import available_backends
+from wbc.solvers.base import SOLVERS, Solution, Solver, register_solver
 from wbc.stack import Stack
+
+# The solvers register themselves on import, in this order, which is the order of every
+# table and menu: the paper's two laws, then the two QPs.
+for _module in ("fl", "nullspace", "wqp", "hqp"):
+    importlib.import_module(f"wbc.solvers.{_module}")
+available_backends = importlib.import_module("wbc.solvers.wqp").available_backends
 
 __all__ = [
     "Solution",
@@ -40,16 +45,13 @@ __all__ = [
 
 
 def available_solvers() -> list[str]:
-    """Names of the registered solvers."""
-    return sorted(_SOLVERS)
+    """Names of the registered solvers, in registration order (fl, nullspace, wqp, hqp)."""
+    return SOLVERS.names(sort=False)
 
 
 def get_solver(name: str, **options: Any) -> Solver:
     """A new solver `name` built with `options` (see each solver's class)."""
-    try:
-        cls = _SOLVERS[name]
-    except KeyError:
-        raise UnknownNameError("solver", name, available_solvers()) from None
+    cls = SOLVERS.get(name)
     params = inspect.signature(cls).parameters.values()
     accepted = [p.name for p in params if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
     takes_any = any(p.kind is p.VAR_KEYWORD for p in params)  # e.g. QP backend settings

@@ -20,24 +20,11 @@ from wbc import checks
 from wbc.constraints import Constraint, Rows, stack_rows, violation
 from wbc.exceptions import SingularStackError
 from wbc.model import State
+from wbc.registry import TypeRegistry
 from wbc.stack import Stack, StackEquations
 from wbc.task import TaskEquation
 
 T = TypeVar("T", bound=type)
-
-_SOLVERS: dict[str, type[Solver]] = {}
-
-
-def register_solver(name: str) -> Callable[[T], T]:
-    """Class decorator registering a Solver subclass under `name`."""
-
-    def decorate(cls: T) -> T:
-        _SOLVERS[name] = cls
-        cls.name = name
-        return cls
-
-    return decorate
-
 
 @dataclass(slots=True, eq=False)
 class Solution:
@@ -238,3 +225,12 @@ def torque_norm(torque: Sequence[Weighted], na: int) -> tuple[np.ndarray | None,
             f"the torque tasks {names} do not weigh every torque: their W is singular"
         )
     return W, checks.readonly(tau_d)
+
+
+#: the solvers by name; `register_solver` adds to it and refuses a taken name
+SOLVERS = TypeRegistry("solver", Solver, attr="name")
+
+
+def register_solver(name: str) -> Callable[[T], T]:
+    """Class decorator registering a Solver subclass under `name`."""
+    return SOLVERS.register(name)

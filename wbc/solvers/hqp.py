@@ -72,7 +72,7 @@ class HierarchicalQP(QpSolver):
         rows = f.constraints(stack, state)
         A_parts, b_parts = [A_dyn], [b_dyn]
         x, iterations = np.zeros(state.nx), 0
-        names = state._cs.names
+        names = state.contact_set.names
         # The contact-distribution term follows the whole stack's torque tasks (as fl's
         # eq. (27) does) at every level.
         dist = f.distribution_cost(state, *torque_quadratic(eqs.torque, state.na))

@@ -428,7 +428,7 @@ class WeightedQP(QpSolver):
         A, b = f.dynamics(state)
         rows = f.constraints(stack, state)
         p = QpProblem(H, g, A, b, *rows)
-        x, iterations = self.backend.solve(("wqp", state._cs.names), p)
+        x, iterations = self.backend.solve(("wqp", state.contact_set.names), p)
         return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
 
     def __repr__(self) -> str:

@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     )
 
     if args.plot:
-        from wbc.commands.slip import write_figures
+        from wbc.apps.slip_figures import write_figures
 
         for path in write_figures(params, fps, args.plot, steps=min(args.steps, 8)):
             print(f"wrote {path}")

@@ -8,7 +8,7 @@ Fig. 9-14 (``fl`` the odd one, ``nullspace`` the even one), so runs of ``wqp`` a
 as far as it went, with its outcome in the title.
 
 The SLIP's own figures (CoM path, vertical GRF = Fig. 8, Poincare iterates) are
-those of ``wbc slip --plot`` (`wbc.commands.slip.write_figures`).
+those of ``wbc slip --plot`` (`wbc.apps.slip_figures.write_figures`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from wbc.apps.output import save_figure
-from wbc.commands.slip import write_figures
+from wbc.apps.slip_figures import write_figures
 from wbc.sim.biped import Biped
 from wbc.sim.hybrid import Mode, Outcome
 from wbc.sim.slip import SlipResult, simulate, vlo_state
@@ -157,7 +157,7 @@ def com_height(
 def slip_grf(gait: SlipGait, out_dir: str | Path, steps: int = 6) -> Path:
     """Fig. 8: vertical GRF of the SLIP per leg and total, from its fixed point.
 
-    Drawn by `wbc.commands.slip.write_figures`, which also writes the SLIP's CoM
+    Drawn by `wbc.apps.slip_figures.write_figures`, which also writes the SLIP's CoM
     path (``slip_com_path.png``) and Poincare iterates (``slip_poincare.png``).
 
     Returns:

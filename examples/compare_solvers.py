@@ -1,7 +1,7 @@
 """Compare the four solvers and every installed QP backend on the same biped states.
 
 One stack per phase, built from the generic tasks (`wbc.tasks.generic`) on the paper's
-5-link biped (`wbc.commands.bench.biped_scenario`):
+5-link biped (`wbc.apps.bench.biped_scenario`):
 
 * single support: CoM (x, z), swing-foot position (x, z) and trunk angle, a square
   stack; fl meets it exactly, nullspace applies the Jacobian-transpose forces instead;
@@ -31,7 +31,7 @@ import warnings
 import numpy as np
 import qpsolvers
 
-from wbc.commands.bench import biped_scenario
+from wbc.apps.bench import biped_scenario
 from wbc.constraints import TorqueLimit
 from wbc.exceptions import NoSolutionFound
 from wbc.solvers import get_solver

@@ -1,4 +1,5 @@
-"""Tests of `wbc bench` (JSON shape only, tiny sample counts) and the compare example."""
+"""Tests of `wbc bench` (JSON shape only, tiny sample counts), its library `wbc.apps.bench`
+and the compare example."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbc.apps import bench as timing
 from wbc.cli import COMMANDS
 from wbc.commands import bench
 from wbc.solvers import get_solver
@@ -50,7 +52,7 @@ def test_stages_split_the_step(capsys: pytest.CaptureFixture[str]) -> None:
     for name, phases in stages.items():
         assert set(phases) == {"single", "double"}
         for st in phases.values():
-            assert set(st) == set(bench.STAGES)
+            assert set(st) == set(timing.STAGES)
             assert st["update"] > 0 and st["tasks"] > 0
             # only the QP solvers call a backend
             assert (st["backend"] > 0) == (name in ("wqp", "hqp"))
@@ -60,8 +62,8 @@ def test_stages_split_the_step(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_fused_floor_step_equals_fl() -> None:
     """The hand-written floor step computes what `fl` computes, at every state."""
-    scenario = bench.biped_scenario(n_states=8)
-    step, fl = bench.fused_fl_single(scenario), get_solver("fl")
+    scenario = timing.biped_scenario(n_states=8)
+    step, fl = timing.fused_fl_single(scenario), get_solver("fl")
     stack = scenario.stacks["single"]
     for i, (q, v, contacts) in enumerate(scenario.states["single"]):
         scenario.set_targets("single", i)
@@ -76,7 +78,7 @@ def test_fused_floor_step_equals_fl() -> None:
 
 def test_walk_real_time_factor(capsys: pytest.CaptureFixture[str]) -> None:
     lines: list[str] = []
-    out = bench.walk_rtf(["fl"], 0.02, lines.append)
+    out = timing.walk_rtf(["fl"], 0.02, lines.append)
     assert out["fl"]["rtf"] > 0 and out["fl"]["outcome"] == "ok"
     assert out["fl"]["sim_time"] == pytest.approx(0.02, abs=2e-4)
     assert lines == [f"fl: real-time factor {out['fl']['rtf']:.3f}"]

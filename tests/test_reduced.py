@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from wbc.commands.bench import biped_scenario
+from wbc.apps.bench import biped_scenario
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.reduced import (
     ReducedModel,

@@ -12,7 +12,7 @@ import qpsolvers
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from wbc.commands.bench import biped_scenario
+from wbc.apps.bench import biped_scenario
 from wbc.constraints import CopLimit, FrictionCone, NormalForce, TorqueLimit
 from wbc.exceptions import (
     IKError,

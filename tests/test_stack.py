@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wbc.commands.bench import biped_scenario
+from wbc.apps.bench import biped_scenario
 from wbc.constraints import FrictionCone, TorqueLimit
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.solvers import get_solver

@@ -233,10 +233,7 @@ def collector_paused() -> Iterator[None]:
 
     A control step creates no reference cycles (tests/test_solvers.py), so nothing
     accumulates; this keeps the collector's passes over the bench's own objects out of
-    the samples. Measured here over 24000 steps with it on: 119 young-generation
-    passes of ~250 us and one full pass of 24 ms; paused, the p99 of nullspace fell
-    from 395 to 188 us and the max steps from 1-20 ms to 0.2-0.6 ms. A walking run
-    triggers ~3 young passes in 20000 ticks (0.1 ms in all).
+    the samples (they showed as p99 and max outliers; the README gives the figures).
     """
     enabled = gc.isenabled()
     gc.disable()
@@ -272,12 +269,9 @@ def time_solvers(
     phases; "model_update" times `RobotModel.update` alone the same way. Wall time
     (perf_counter) is the figure; the median of the thread's CPU time is beside it.
     After every step a fixed numpy workload is timed too ("reference_us": 20 products
-    ``A @ A`` of 5 x 5 matrices, 38 us on an idle core here with numpy 2.4, where
-    ``@`` costs ~1.7 us and ``.dot`` ~0.8): it gauges how loaded the machine was
-    during that solver's run.
+    ``A @ A`` of 5 x 5 matrices): it gauges how loaded the machine was during that
+    solver's run.
     """
-
-
     robot = scenario.robot
     A = np.eye(5) + 0.01
     clock, thread = time.perf_counter_ns, time.thread_time_ns

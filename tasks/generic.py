@@ -28,7 +28,7 @@ from wbc import checks
 from wbc.exceptions import InvalidParameterError, ShapeError
 from wbc.model import State, axis_selector
 from wbc.stack import register_task
-from wbc.task import Task, TaskEquation
+from wbc.task import MAX_DIM, Task, TaskEquation
 
 __all__ = ["ComTask", "FrameTask", "OrientationTask", "PostureTask", "TorqueTask"]
 
@@ -47,12 +47,7 @@ def _optional(name: str, value: object, dim: int) -> np.ndarray | None:
     elif type(value) is float and dim == 1 and math.isfinite(value):
         a = np.array([value])
     else:
-        a = (
-            np.broadcast_to(np.asarray(value, dtype=float), (dim,))
-            if np.ndim(value) == 0
-            else value
-        )
-        a = checks.readonly(checks.array(name, a, (dim,)).copy())
+        a = checks.readonly(checks.vector(name, value, dim))
     return a
 
 
@@ -170,7 +165,7 @@ class ComTask(_TrackingTask):
             target_acc,
             weights,
         )
-        self.gravity_compensation = bool(gravity_compensation)
+        self.gravity_compensation = checks.flag("gravity_compensation", gravity_compensation)
         self._weight: tuple | None = None
 
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -272,12 +267,12 @@ class PostureTask(_TrackingTask):
             if nv is None:
                 if target is None:
                     raise InvalidParameterError("posture task needs joints, nv or a target")
-                nv = np.size(target)
-            joints = range(int(nv))
-        self.joints = tuple(int(j) for j in joints)
-        if not self.joints or min(self.joints) < 0 or len(set(self.joints)) != len(self.joints):
-            raise InvalidParameterError(f"joints must be distinct indices >= 0, got {joints!r}")
-        self.q_indices = self.joints if q_indices is None else tuple(int(i) for i in q_indices)
+                nv = np.size(checks.array("target", target, (None,)))
+            joints = range(checks.integer("nv", nv, 1, MAX_DIM))
+        self.joints = checks.indices("joints", joints)
+        self.q_indices = (
+            self.joints if q_indices is None else checks.indices("q_indices", q_indices)
+        )
         if len(self.q_indices) != len(self.joints) or min(self.q_indices) < 0:
             raise InvalidParameterError(
                 f"q_indices must be {len(self.joints)} indices >= 0 (one per joint), "
@@ -434,11 +429,16 @@ class TorqueTask(Task):
         na: int | None = None,
     ) -> None:
         if na is None:
-            sizes = [np.size(x) for x in (weights, target) if x is not None and np.ndim(x)]
+            given = {"weights": weights, "target": target}
+            sizes = [
+                checks.array(k, x, (None,)).size
+                for k, x in given.items()
+                if x is not None and not isinstance(x, int | float | np.number)
+            ]
             if not sizes:
                 raise InvalidParameterError(f"torque task {name!r} needs na, weights or target")
             na = sizes[0]
-        super().__init__(name, int(na))
+        super().__init__(name, checks.integer("na", na, 1, MAX_DIM))
         w = _optional("weights", weights, self.dim)
         if np.any(w <= 0):
             raise InvalidParameterError(f"weights must all be > 0, got {weights!r}")

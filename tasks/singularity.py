@@ -78,7 +78,11 @@ class SingularityAvoidanceTask(Task):
         super().__init__(name, 1, kp, kd, force_kp, force_kd)
         self.foot, self.knee, self.hip = foot, knee, hip
         self.m0 = checks.positive("m0", m0, "[m^2]")
-        if knee_side not in (None, 1, -1):
+        if knee_side is not None and (
+            isinstance(knee_side, bool)
+            or not isinstance(knee_side, int | float)
+            or knee_side not in (1, -1)
+        ):
             raise InvalidParameterError(f"knee_side must be None, 1 or -1, got {knee_side!r}")
         self.knee_side = knee_side
         self.plane = check_plane(plane)

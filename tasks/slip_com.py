@@ -29,6 +29,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from wbc import checks
 from wbc.exceptions import InvalidParameterError
 from wbc.model import State
 from wbc.reduced import project, spd_solve
@@ -48,8 +49,8 @@ _ROUNDOFF = 1e-12
 
 def check_plane(plane: Sequence[int]) -> tuple[int, int]:
     """Validate a plane given as two distinct axis indices (horizontal, vertical)."""
-    p = tuple(plane)
-    if len(p) != 2 or p[0] == p[1] or any(a not in (0, 1, 2) for a in p):
+    p = checks.indices("plane", plane)
+    if len(p) != 2 or any(a not in (0, 1, 2) for a in p):
         raise InvalidParameterError(f"plane must be two distinct axes of (0, 1, 2), got {plane!r}")
     return int(p[0]), int(p[1])
 
@@ -159,16 +160,10 @@ def _gravity_off_plane(state: State, rows: slice | list[int]) -> np.ndarray | No
 
 def check_gravity_projection(mode: str, subtree: Sequence[int]) -> tuple[str, tuple[int, ...]]:
     """Validate a ``gravity_projection`` choice and its subtree joints."""
-    if mode not in GRAVITY_PROJECTIONS:
-        raise InvalidParameterError(
-            f"gravity_projection must be one of {GRAVITY_PROJECTIONS}, got {mode!r}"
-        )
-    cols = tuple(int(c) for c in subtree)
-    if mode == "subtree" and (not cols or min(cols) < 0):
-        raise InvalidParameterError(
-            f"subtree joints must be non-empty non-negative indices, got {subtree!r}"
-        )
-    return mode, cols
+    checks.choice("gravity_projection", mode, GRAVITY_PROJECTIONS)
+    if mode != "subtree" and isinstance(subtree, Sequence) and not subtree:
+        return mode, ()
+    return mode, checks.indices("subtree joints", subtree)
 
 
 def _from_mapping(cls: type, name: str, values: Mapping[str, float]) -> object:

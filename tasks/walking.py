@@ -70,7 +70,7 @@ from wbc.sim.clik import initial_state as clik_initial_state
 from wbc.sim.hybrid import ControlOutput, Mode, SimState
 from wbc.sim.slip import EnergyControl, SlipParams, simulate, spring_force, vlo_state
 from wbc.sim.slip_poincare import FixedPoint, find_fixed_points
-from wbc.solvers import available_solvers, get_solver
+from wbc.solvers import available_backends, available_solvers, get_solver
 from wbc.stack import Stack
 from wbc.task import PD_GAINS
 from wbc.tasks.energy import EnergyController
@@ -256,8 +256,8 @@ class WalkingParams:
     w_torque: float = 1e-6
 
     def __post_init__(self) -> None:
-        if self.solver not in SOLVER_NAMES:
-            raise UnknownNameError("solver", self.solver, SOLVER_NAMES)
+        checks.choice("solver", self.solver, SOLVER_NAMES)
+        checks.choice("QP backend", self.backend, available_backends())
         checks.nonnegative("k_E", self.k_E, "[1/s]")
         if self.E_d is not None:
             checks.positive("E_d", self.E_d, "[J]")
@@ -272,12 +272,12 @@ class WalkingParams:
             checks.nonnegative(name, getattr(self, name))
         checks.in_range("via_phase", self.via_phase, 0.0, 1.0)
         checks.nonnegative("touchdown_lead", self.touchdown_lead, "[rad]")
-        if self.landing not in LANDINGS:
-            raise UnknownNameError("landing", self.landing, LANDINGS)
+        checks.choice("landing", self.landing, LANDINGS)
+        checks.flag("match_takeoff_velocity", self.match_takeoff_velocity)
+        checks.flag("singularity_avoidance", self.singularity_avoidance)
         checks.positive("m0", self.m0, "[m^2]")
         checks.positive("ankle_weight", self.ankle_weight)
-        if self.distribution not in DISTRIBUTIONS:
-            raise UnknownNameError("distribution", self.distribution, DISTRIBUTIONS)
+        checks.choice("distribution", self.distribution, DISTRIBUTIONS)
         if self.torque_limit is not None:
             checks.positive("torque_limit", self.torque_limit, "[N m]")
         for f in fields(self):

@@ -125,7 +125,7 @@ def test_walking_params_gains_are_checked_on_construction(name):
 def test_nan_gain_is_caught_by_the_settings_and_by_the_task(gait):
     with pytest.raises(InvalidParameterError, match="swing_kp must be finite, got nan"):
         WalkingParams(swing_kp=NAN)
-    with pytest.raises(InvalidParameterError, match="kp must be finite and >= 0, got nan"):
+    with pytest.raises(InvalidParameterError, match="kp must be finite, got nan"):
         WalkingController(gait=gait).swing.kp = NAN
 
 
@@ -361,3 +361,64 @@ def test_cli_prints_one_line_and_exits_2(argv, needle, capsys):
     assert len(err) == 1, err
     assert err[0].startswith(f"wbc {argv[0]}: error: ") and needle in err[0]
     assert "Traceback" not in err[0]
+
+
+# ------------------------------------------------------------------ found by the fuzzer
+
+
+@pytest.mark.parametrize("solver", ["fl", "nullspace", "wqp", "hqp"])
+def test_a_stack_of_torque_tasks_only_is_solved_or_refused(solver):
+    """No acceleration rows: the QPs and nullspace minimize the torque; fl says why not."""
+    from wbc.model import RobotModel
+    from wbc.sim.biped import FRAMES, build_model
+    from wbc.stack import Stack
+    from wbc.tasks.generic import TorqueTask
+
+    robot = RobotModel(build_model(), frames=FRAMES)
+    state = robot.update([1.4, 0.4, 2.9, -0.4, -0.23], np.zeros(5))
+    stack = Stack().add(TorqueTask("torque", na=5), level=0)
+    if solver == "fl":
+        with pytest.raises(SingularStackError, match="no tasks = 0 rows for nv = 5"):
+            get_solver(solver).solve(stack, state)
+    else:
+        tau = get_solver(solver).solve(stack, state).tau
+        np.testing.assert_allclose(tau, 0.0, atol=1e-6)
+
+
+def test_sizes_that_set_an_allocation_are_bounded():
+    from wbc.tasks.generic import PostureTask, TorqueTask
+
+    with pytest.raises(InvalidParameterError, match=r"nv must be an integer in \[1, 10000\]"):
+        PostureTask(nv=10**20)
+    with pytest.raises(InvalidParameterError, match=r"na must be an integer in \[1, 10000\]"):
+        TorqueTask(na=10**20)
+    with pytest.raises(InvalidParameterError, match="nv must be an integer"):
+        PostureTask(nv=float("nan"))
+
+
+@pytest.mark.parametrize(
+    ("make", "error", "match"),
+    [
+        (lambda: SlipParams(m=10**400), InvalidParameterError, "too large for a float"),
+        (lambda: WalkingParams(landing=["com"]), UnknownNameError, "unknown landing"),
+        (lambda: WalkingParams(backend="gurobi"), UnknownNameError, "QP backend 'gurobi'"),
+        (lambda: get_solver("wqp", backend=3), UnknownNameError, "QP backend"),
+        (lambda: get_solver("wqp", max_iter=0.5), InvalidParameterError, "max_iter"),
+        (lambda: get_solver("wqp", warm_start="yes"), InvalidParameterError, "warm_start"),
+        (lambda: get_solver("wqp", distribution="a"), InvalidParameterError, "distribution"),
+    ],
+)
+def test_fuzzer_escapes_are_typed(make, error, match):
+    with pytest.raises(error, match=match):
+        make()
+
+
+def test_a_bare_string_of_contacts_is_refused_with_the_known_names():
+    from wbc.model import Contact, RobotModel
+    from wbc.sim.biped import FRAMES, build_model
+
+    robot = RobotModel(build_model(), frames=FRAMES, contacts=[Contact("swing_foot", (0, 2))])
+    with pytest.raises(InvalidParameterError, match="known: swing_foot"):
+        robot.update([1.4, 0.4, 2.9, -0.4, -0.23], np.zeros(5), contacts="swing_foot")
+    with pytest.raises(InvalidParameterError, match="sequence of contact names"):
+        robot.update([1.4, 0.4, 2.9, -0.4, -0.23], np.zeros(5), contacts=3)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import taskcheck
 
-from wbc.exceptions import InvalidParameterError
+from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.model import Contact, RobotModel
 from wbc.sim import biped
 from wbc.sim.slip import SlipParams, energy_gravity_offset, slip_acceleration, slip_energy
@@ -162,9 +162,9 @@ def test_subtree_projection_holds_the_swing_leg_with_the_rest_held():
 
 def test_unknown_projection_raises():
     state, _, _, J_xi, _ = _static_setup()
-    with pytest.raises(InvalidParameterError, match="'literal'"):
+    with pytest.raises((InvalidParameterError, UnknownNameError), match="'literal'"):
         gravity_projection(state, J_xi, "literal")
-    with pytest.raises(InvalidParameterError, match="'literal'"):
+    with pytest.raises(UnknownNameError, match="'literal'"):
         SwingFootTask(gravity_projection="literal")
     with pytest.raises(InvalidParameterError, match="subtree"):
         TrunkOrientationTask(gravity_projection="subtree", subtree_joints=())

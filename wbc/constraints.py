@@ -59,7 +59,7 @@ class Constraint:
     type_name = "constraint"
 
     def __init__(self, name: str | None = None) -> None:
-        self.name = name or self.type_name
+        self.name = self.type_name if name is None else checks.text("constraint name", name)
 
     def affine(self, state: State) -> list[AffineRows] | None:
         """The rows as `AffineRows` blocks that depend only on the layout of x and the
@@ -118,10 +118,14 @@ def _concat(blocks: list[Rows], nx: int) -> Rows:
 
 
 def _bounds(name: str, value: float | Sequence[float] | None, default: float) -> np.ndarray:
+    """A bound: one number or a 1-D array (+-inf allowed, NaN not), `default` if None."""
     if value is None:
         return np.array([default])
-    a = np.atleast_1d(np.asarray(value, dtype=float))
-    if a.ndim != 1 or np.any(np.isnan(a)):
+    try:
+        a = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError, OverflowError):
+        a = np.array([np.nan])
+    if a.ndim != 1 or a.size == 0 or np.any(np.isnan(a)) or isinstance(value, str | bytes):
         raise InvalidParameterError(f"{name} must be a number or a 1-D array, got {value!r}")
     return a
 

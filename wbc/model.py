@@ -402,9 +402,17 @@ class RobotModel:
 
     def contact_set(self, names: Sequence[str]) -> ContactSet:
         """The cached description of the active contacts `names` (validated once)."""
-        key = tuple(names)
-        cs = self._contact_sets.get(key)
+        try:
+            key = tuple(names)
+            cs = self._contact_sets.get(key)
+        except TypeError:  # not iterable, or unhashable names
+            cs, key = None, None
         if cs is None:
+            if key is None or isinstance(names, str):
+                raise InvalidParameterError(
+                    f"contacts must be a sequence of contact names, got {names!r}"
+                    f" (known: {', '.join(self.contacts) or 'none'})"
+                )
             for name in key:
                 if name not in self.contacts:
                     raise UnknownNameError("contact", name, list(self.contacts))

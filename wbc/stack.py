@@ -305,6 +305,9 @@ class StackEquations:
         return self.levels[i]
 
 
+_EMPTY = checks.readonly(np.zeros(0))
+
+
 class Stack:
     """Levels of weighted tasks plus constraints (module docstring).
 
@@ -347,6 +350,8 @@ class Stack:
             raise InvalidParameterError(f"level must be an int >= 0, got {level!r}")
         weight = checks.positive(f"weight of task {task.name!r}", weight)
         lev = self._levels.get(level)
+        if projected is not None:
+            checks.flag("projected", projected)
         if lev is None:
             lev = self._levels[level] = Level(level)
         elif projected is not None and lev.tasks and projected != lev.projected:
@@ -418,7 +423,9 @@ class Stack:
         if lay is None or lay.epoch != _EPOCH[0]:
             lay = self._layouts[mask] = self._layout(state, mask)
         acc = lay.acc
-        if len(acc) == 1:
+        if not acc:  # torque-space tasks only: no acceleration rows
+            e, bias, J, ff = _EMPTY, _EMPTY, np.zeros((0, state.nv)), []
+        elif len(acc) == 1:
             e, J, bias, f = _linearize(acc[0][0], acc[0][2], state)
             ff = [f]
         else:  # one concatenation per array: 3 calls instead of 3 per task

@@ -30,6 +30,9 @@ from wbc.model import State
 
 SPACES = ("acceleration", "torque")
 
+#: the largest task dimension accepted (a bound on what a user value can allocate)
+MAX_DIM = 10_000
+
 #: the PD gains every task has (`Task` attributes)
 PD_GAINS = ("kp", "kd", "force_kp", "force_kd")
 
@@ -112,10 +115,7 @@ class TaskEquation:
 
 
 def _gain(name: str, value: float | np.ndarray, dim: int) -> np.ndarray:
-    g = np.broadcast_to(np.asarray(value, dtype=float), (dim,)).copy()
-    if not np.all(np.isfinite(g)) or np.any(g < 0):
-        raise InvalidParameterError(f"{name} must be finite and >= 0, got {value!r}")
-    return checks.readonly(g)
+    return checks.readonly(checks.vector(name, value, dim, minimum=0.0))
 
 
 class _Gain:
@@ -162,11 +162,8 @@ class Task(ABC):
         force_kp: float | np.ndarray = 0.0,
         force_kd: float | np.ndarray = 0.0,
     ) -> None:
-        if not isinstance(name, str) or not name:
-            raise InvalidParameterError(f"task name must be a non-empty string, got {name!r}")
-        if isinstance(dim, bool) or int(dim) != dim or dim < 1:
-            raise InvalidParameterError(f"task dim must be a positive integer, got {dim!r}")
-        self.name, self.dim = name, int(dim)
+        self.name = checks.text("task name", name)
+        self.dim = checks.integer("task dim", dim, 1, MAX_DIM)
         self.kp, self.kd, self.force_kp, self.force_kd = kp, kd, force_kp, force_kd
         self._zero = checks.readonly(np.zeros(self.dim))
 

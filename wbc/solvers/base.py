@@ -7,6 +7,7 @@ ticks (QP objects, warm starts), so build it once and call `solve` every tick.
 
 from __future__ import annotations
 
+import math
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
@@ -18,7 +19,7 @@ from scipy.linalg import lapack
 
 from wbc import checks
 from wbc.constraints import Constraint, Rows, stack_rows, violation
-from wbc.exceptions import SingularStackError
+from wbc.exceptions import NoSolutionFound, SingularStackError
 from wbc.model import State
 from wbc.registry import TypeRegistry
 from wbc.stack import Stack, StackEquations
@@ -129,6 +130,13 @@ class Solver(ABC):
         """Torques realizing `stack` at `state` (see the subclass for the law)."""
         t0 = time.perf_counter()
         sol = self._solve(stack, state)
+        tau = sol.tau
+        if not math.isfinite(tau.dot(tau)):  # overflow of a huge state or target
+            raise NoSolutionFound(
+                f"{self.name}: the torques are not finite ({tau.tolist()}); the state or a"
+                " task target is out of range",
+                status="non-finite",
+            )
         sol.solve_time = time.perf_counter() - t0
         return sol
 

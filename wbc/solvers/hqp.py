@@ -50,17 +50,15 @@ class HierarchicalQP(QpSolver):
 
     Args:
         warm_start: (proxqp) start each level's solve from its previous tick's
-            primal-dual solution. Off by default: measured on the biped (`wbc bench`
-            stacks), warm starts made the median step no faster (without / with: 333 /
-            367 us single support, 456 / 534 double, moving targets), and with fixed
-            targets a locked level started from its previous duals often needed 100-300
-            inner iterations, up to ~110 ms for one step, against ~3 ms at most without.
+            primal-dual solution. Off by default: on the biped it made the median step
+            no faster, and a locked level started from its previous duals could need
+            hundreds of inner iterations (the README gives the measurement).
     """
 
     def __init__(
         self, backend: str = "proxqp", *args: Any, warm_start: bool = False, **options: Any
     ) -> None:
-        if backend == "proxqp":
+        if isinstance(backend, str) and backend == "proxqp":
             options["warm_start"] = warm_start
         super().__init__(backend, *args, **options)
 

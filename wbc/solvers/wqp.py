@@ -41,6 +41,7 @@ import numpy as np
 import qpsolvers
 from proxsuite import proxqp
 
+from wbc import checks
 from wbc.constraints import ConstraintRows, Rows, violation
 from wbc.exceptions import (
     InvalidParameterError,
@@ -129,22 +130,29 @@ class ProxqpBackend:
         **settings: Any,
     ) -> None:
         probe = proxqp.dense.QP(1, 0, 0).settings
-        for key in settings:
+        for key, value in settings.items():
             if not hasattr(probe, key):
                 valid = [a for a in dir(probe) if not a.startswith("_")]
                 raise UnknownNameError("proxqp setting", key, valid)
+            try:
+                setattr(probe, key, value)
+            except (TypeError, ValueError, OverflowError):
+                kind = type(getattr(probe, key)).__name__
+                raise InvalidParameterError(
+                    f"proxqp setting {key} must be a {kind}, got {value!r}"
+                ) from None
         self.settings = {
-            "eps_abs": eps_abs,
-            "eps_rel": eps_rel,
-            "max_iter": max_iter,
-            "max_iter_in": max_iter_in,
-            "default_rho": default_rho,
-            "eps_primal_inf": eps_infeasible,
+            "eps_abs": checks.positive("eps_abs", eps_abs),
+            "eps_rel": checks.nonnegative("eps_rel", eps_rel),
+            "max_iter": checks.integer("max_iter", max_iter, 1, 10**7),
+            "max_iter_in": checks.integer("max_iter_in", max_iter_in, 1, 10**7),
+            "default_rho": checks.positive("default_rho", default_rho),
+            "eps_primal_inf": checks.positive("eps_infeasible", eps_infeasible),
             "eps_dual_inf": eps_infeasible,
             **settings,
         }
-        self.feasibility_tol = float(feasibility_tol)
-        self.warm_start = warm_start
+        self.feasibility_tol = checks.positive("feasibility_tol", feasibility_tol)
+        self.warm_start = checks.flag("warm_start", warm_start)
         self._qps: dict[Any, Any] = {}
 
     def solve(self, key: Any, p: QpProblem) -> tuple[np.ndarray, int]:
@@ -229,7 +237,14 @@ class QpsolversBackend:
             p.H, p.g, G if h.size else None, h if h.size else None, p.A, p.b
         )
         k = (key, p.H.shape[0])
-        sol = qpsolvers.solve_problem(problem, self.name, initvals=self._x.get(k), **self.options)
+        try:
+            sol = qpsolvers.solve_problem(
+                problem, self.name, initvals=self._x.get(k), **self.options
+            )
+        except (TypeError, ValueError) as exc:  # an option the backend does not take
+            raise InvalidParameterError(
+                f"QP backend {self.name!r} refused its options {self.options}: {exc}"
+            ) from None
         if not sol.found or sol.x is None:
             self._x.pop(k, None)
             raise NoSolutionFound(f"{self.name}: no solution found", problem=p, status="not found")
@@ -246,6 +261,8 @@ def available_backends() -> list[str]:
 
 def make_backend(name: str = "proxqp", **options: Any) -> ProxqpBackend | QpsolversBackend:
     """The backend `name` with its options; UnknownNameError lists the available ones."""
+    if not isinstance(name, str):
+        raise UnknownNameError("QP backend", repr(name), available_backends())
     if name == "proxqp":
         return ProxqpBackend(**options)
     solver = name.removeprefix("qpsolvers:")
@@ -256,7 +273,10 @@ def make_backend(name: str = "proxqp", **options: Any) -> ProxqpBackend | Qpsolv
 
 def _regularization(value: float | Sequence[float]) -> np.ndarray:
     # One value regularizes qdd only: eps on tau or lambda would bias the distribution.
-    r = np.array([value, 0.0, 0.0] if np.ndim(value) == 0 else value, dtype=float)
+    try:
+        r = np.array([value, 0.0, 0.0] if np.ndim(value) == 0 else value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        r = np.full(1, np.nan)
     if r.shape != (3,) or not np.all(np.isfinite(r)) or np.any(r < 0):
         raise InvalidParameterError(
             f"regularization must be >= 0, one value (qdd) or (qdd, tau, lambda), got {value!r}"
@@ -282,9 +302,7 @@ class QpFormulation:
         distribution: float = 1e-4,
     ) -> None:
         self.eps = _regularization(regularization)
-        if not distribution >= 0.0:
-            raise InvalidParameterError(f"distribution must be >= 0, got {distribution!r}")
-        self.distribution = float(distribution)
+        self.distribution = checks.nonnegative("distribution", distribution)
         self.constraint_rows = ConstraintRows()
         self._templates: dict[tuple[int, ...], tuple[np.ndarray, ...]] = {}
         self._torque_block: tuple | None = None  # (W, Ht, W + Ht dense, -W tau_d)

@@ -1,4 +1,6 @@
-"""Tests of the double-support torque distribution task, eq. (27) (numpy only)."""
+"""Tests of the double-support torque distribution, eq. (27): the task's contract, and the
+library's distribution (`wbc.reduced.distribute_torques`, used by fl and nullspace)
+against the paper's closed form with an explicit Gamma basis."""
 
 from __future__ import annotations
 
@@ -7,6 +9,7 @@ import pytest
 
 from wbc.exceptions import InvalidParameterError, ShapeError
 from wbc.model import Contact, RobotModel
+from wbc.reduced import distribute_torques
 from wbc.sim import biped
 from wbc.tasks import TorqueDistributionTask
 
@@ -16,10 +19,16 @@ ROBOT = RobotModel(
 RNG = np.random.default_rng(17)
 
 
+Q_DOUBLE = np.array([1.9, 0.4, 2.1, -0.6, -0.3])  # only Jc matters here
+
+
+def double_support_state():
+    return ROBOT.update(Q_DOUBLE, np.zeros(5), contacts=("swing_foot",))
+
+
 def double_support_gamma() -> np.ndarray:
     """Gamma (5, 3) of eq. (10): a basis of the velocities that keep the second foot still."""
-    q = np.array([1.9, 0.4, 2.1, -0.6, -0.3])  # both feet down-ish; only Jc matters here
-    Jc = ROBOT.update(q, np.zeros(5), contacts=("swing_foot",)).Jc
+    Jc = double_support_state().Jc
     return np.linalg.svd(Jc)[2][Jc.shape[0] :].T
 
 
@@ -43,34 +52,67 @@ def test_equation_contract():
     np.testing.assert_array_equal(task.W, np.diag(task.weights))
 
 
-def test_weighted_pseudo_inverse_identity():
+def test_the_reference_formula_is_the_weighted_least_norm_torque():
+    """The test's closed form (with explicit Gamma) is what eq. (27) says it is."""
     gamma = double_support_gamma()
     task = TorqueDistributionTask(tau_d=RNG.standard_normal(5))
-    w, tau_d = task.weights, task.compute(ROBOT.update(biped.STANDING, np.zeros(5))).acc_ref
+    w, tau_d = task.weights, task.tau_d
     Winv_gamma = gamma / w[:, None]
     pinv = Winv_gamma @ np.linalg.inv(gamma.T @ Winv_gamma)
     P = np.eye(5) - pinv @ gamma.T
     np.testing.assert_allclose(gamma.T @ pinv, np.eye(3), atol=1e-12)  # right inverse
     np.testing.assert_allclose(P @ P, P, atol=1e-12)  # projector
     np.testing.assert_allclose(gamma.T @ P, 0.0, atol=1e-12)  # onto the null space of Gamma^T
+    tau_a = 50.0 * RNG.standard_normal(3)
+    tau = distribute(gamma, tau_a, w, tau_d)
+    np.testing.assert_allclose(gamma.T @ tau, tau_a, atol=1e-10)  # tau_a = Gamma^T tau
+    cost = (tau - tau_d) @ (w * (tau - tau_d))
+    for n in (P @ RNG.standard_normal((5, 10))).T:  # every other such torque costs more
+        assert (tau + n - tau_d) @ (w * (tau + n - tau_d)) > cost
+
+
+@pytest.mark.parametrize("weights", [(10.0, 1.0, 1.0, 1.0, 1.0), (1.0, 4.0, 0.5, 2.0, 9.0)])
+def test_library_distribution_equals_eq_27(weights):
+    """`distribute_torques` with the task's W and tau_d gives eq. (27)'s torque."""
+    state, gamma = double_support_state(), double_support_gamma()
+    task = TorqueDistributionTask(weights=weights, tau_d=RNG.standard_normal(5))
+    w = np.asarray(weights)
     for _ in range(5):
-        tau_a = 50.0 * RNG.standard_normal(3)
-        tau = distribute(gamma, tau_a, w, tau_d)
-        np.testing.assert_allclose(gamma.T @ tau, tau_a, atol=1e-10)  # tau_a = Gamma^T tau
-        # optimality: W (tau - tau_d) lies in range(Gamma) (KKT of the W-norm problem) ...
-        r = w * (tau - tau_d)
-        np.testing.assert_allclose(gamma @ np.linalg.lstsq(gamma, r, rcond=None)[0], r, atol=1e-9)
-        # ... so every other torque with the same tau_a costs more
-        cost = (tau - tau_d) @ (w * (tau - tau_d))
-        for n in (P @ RNG.standard_normal((5, 10))).T:
-            assert (tau + n - tau_d) @ (w * (tau + n - tau_d)) > cost
+        r = 50.0 * RNG.standard_normal(5)  # any torque: its reduced part is Gamma^T r
+        tau, mu = distribute_torques(state, r, task.weights, task.tau_d)
+        np.testing.assert_allclose(tau, distribute(gamma, gamma.T @ r, w, task.tau_d), atol=1e-9)
+        np.testing.assert_allclose(tau, r - state.Jc.T @ mu, atol=1e-12)
+        # the full matrix W gives the same torque as its diagonal
+        tau_full, _ = distribute_torques(state, r, task.W, task.tau_d)
+        np.testing.assert_allclose(tau_full, tau, atol=1e-9)
+
+
+def test_fl_applies_the_task_weights_of_eq_27():
+    """fl in double support: the torque is eq. (27) of its own M qdd + h with the task's
+    W and tau_d (a weighting bug in the solver path fails here)."""
+    from wbc.solvers import get_solver
+    from wbc.stack import Stack
+    from wbc.tasks.generic import ComTask, OrientationTask
+
+    state, gamma = double_support_state(), double_support_gamma()
+    task = TorqueDistributionTask(tau_d=(0.0, 5.0, -1.0, 2.0, 0.5))
+    com = ComTask(axes=(0, 2), target=state.com[[0, 2]] + [0.01, -0.02], kp=100.0, kd=20.0)
+    trunk = OrientationTask("trunk", frame="hip", target=1.5, kp=100.0, kd=20.0)
+    stack = Stack().add(com, level=0).add(trunk, level=0).add(task, level=1)
+    sol = get_solver("fl").solve(stack, state)
+    tau_a = gamma.T @ (state.M @ sol.qdd + state.h)
+    np.testing.assert_allclose(sol.tau, distribute(gamma, tau_a, task.weights, task.tau_d),
+                               atol=1e-8)  # fmt: skip
+    # the ankle weight matters: uniform weights give another torque
+    uniform = distribute(gamma, tau_a, np.ones(5), task.tau_d)
+    assert np.abs(uniform - sol.tau).max() > 1e-3
 
 
 def test_default_weights_penalize_the_ankle():
-    gamma = double_support_gamma()
-    tau_a = np.array([40.0, -20.0, 30.0])
-    ankle = distribute(gamma, tau_a, TorqueDistributionTask().weights, np.zeros(5))[0]
-    uniform = distribute(gamma, tau_a, np.ones(5), np.zeros(5))[0]
+    state = double_support_state()
+    r = np.array([40.0, -20.0, 30.0, 10.0, 5.0])
+    ankle = distribute_torques(state, r, TorqueDistributionTask().weights)[0][0]
+    uniform = distribute_torques(state, r, np.ones(5))[0][0]
     assert abs(ankle) < abs(uniform)
 
 

@@ -349,8 +349,13 @@ def test_walk_with_an_infeasible_qp_ends_with_an_outcome(gait):
     "argv, needle",
     [
         (["walk", "--solver", "bogus"], "unknown solver 'bogus'; available: fl, hqp"),
-        (["walk", "--steps", "-3"], "--steps must be > 0, got '-3'"),
-        (["walk", "--ke", "nan"], "--ke must be finite"),
+        (["walk", "--steps", "-3"], "argument --steps: value must be an integer in [1, 100000]"),
+        (["walk", "--steps", "2.5"], "argument --steps: value must be an integer, got 2.5"),
+        (["walk", "--ke", "nan"], "argument --ke: value must be finite, got 'nan'"),
+        (["walk", "--ed", "1e308"], "argument --ed: value must be in (0, 1e+06]"),
+        (["walk", "--out", "/dev/null/sub"], "argument --out: '/dev/null/sub' is not a folder"),
+        (["bench", "--samples", "1e308"], "argument --samples: value must be an integer in"),
+        (["slip", "--grid", "1e6", "3"], "--grid NZ must be an integer in [1, 1000]"),
         (["walk", "--solver", "wqp", "--backend", "bogus"], "unknown QP backend 'bogus'"),
         (["robustness", "--solver", "bogus"], "unknown solver 'bogus'"),
     ],
@@ -359,7 +364,8 @@ def test_cli_prints_one_line_and_exits_2(argv, needle, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
-    assert err[0].startswith(f"wbc {argv[0]}: error: ") and needle in err[0]
+    assert err[0].startswith(f"wbc {argv[0]}: error: "), err[0]
+    assert needle in err[0], err[0]
     assert "Traceback" not in err[0]
 
 

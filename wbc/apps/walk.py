@@ -106,13 +106,21 @@ class WalkResult:
             "steps": [_step_json(s) for s in self.steps],
             "fixed_point": converged_fixed_point(self.steps),
             "slip_fixed_point": {"z": fp.z, "theta": fp.theta},
-            "solve_time_us": {
-                "median": float(np.median(self.controller_log["solve_time"]) * 1e6),
-                "p90": float(np.percentile(self.controller_log["solve_time"], 90) * 1e6),
-            },
+            "solve_time_us": _percentiles_us(self.controller_log.get("solve_time")),
         }
         out.update(self.contact_report())
         return out
+
+
+def _percentiles_us(seconds: np.ndarray | None) -> dict[str, float] | None:
+    """Median and p90 of per-tick times [us]; None for a run that ended before its first
+    tick was recorded."""
+    if seconds is None or len(seconds) == 0:
+        return None
+    return {
+        "median": float(np.median(seconds) * 1e6),
+        "p90": float(np.percentile(seconds, 90) * 1e6),
+    }
 
 
 _STEP_KEYS = (

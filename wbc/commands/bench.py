@@ -13,13 +13,17 @@ import sys
 import time
 from typing import Any
 
+from wbc.commands.argtypes import count, real
+
 HELP = "time one control step (model update + solve) of every solver on the biped"
 
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the options of `wbc bench`."""
-    parser.add_argument("--samples", type=int, default=2000, help="timed steps per phase")
+    parser.add_argument(
+        "--samples", type=count(1, 10**7), default=2000, help="timed steps per phase"
+    )
     parser.add_argument(
         "--quick", action="store_true", help="200 samples per phase, 1 s of simulation"
     )
@@ -29,7 +33,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-sim", action="store_true", help="skip the simulator benchmark")
     parser.add_argument(
         "--walk-seconds",
-        type=float,
+        type=real(0.0, 3600.0, open_lo=True),
         default=2.0,
         metavar="T",
         help="simulated time of each closed-loop walking run (default 2 s)",
@@ -55,12 +59,10 @@ def run(args: argparse.Namespace) -> int:
         time_stages,
         walk_rtf,
     )
-    from wbc.exceptions import InvalidParameterError, UnknownNameError
+    from wbc.exceptions import UnknownNameError
     from wbc.solvers import available_solvers
 
     samples = 200 if args.quick else args.samples
-    if samples < 1:
-        raise InvalidParameterError(f"--samples must be >= 1, got {samples}")
     solvers = args.solvers or available_solvers()
     for name in solvers:
         if name not in available_solvers():

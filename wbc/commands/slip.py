@@ -16,6 +16,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from wbc.commands.argtypes import out_dir
+
 if TYPE_CHECKING:  # heavy imports stay inside run() so that `wbc --help` is fast
     from wbc.sim.slip import SlipParams
     from wbc.sim.slip_poincare import FixedPoint, GaitMap
@@ -45,7 +47,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         # values stay strings here: SlipParams validates them with one-line errors
         parser.add_argument(f"--{opt}", metavar="X", help=f"override Table I ({unit})")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--plot", metavar="DIR", help="write PNG figures to DIR")
+    parser.add_argument("--plot", type=out_dir, metavar="DIR", help="write PNG figures to DIR")
     parser.add_argument(
         "--steps", default="6", metavar="N", help="steps in the figures (default 6)"
     )
@@ -82,14 +84,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _count(name: str, value: str) -> int:
+def _count(name: str, value: str, hi: int = 1000) -> int:
+    """A whole number in [1, hi] (grids and counts set the work: bounded)."""
     from wbc import checks
-    from wbc.exceptions import InvalidParameterError
 
-    x = checks.positive(name, value)
-    if x != int(x):
-        raise InvalidParameterError(f"{name} must be a positive integer, got {value!r}")
-    return int(x)
+    return checks.integer(name, checks.finite(name, value), 1, hi)
 
 
 def _linspace(name: str, values: list[str]) -> list[float]:

@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from wbc.apps.output import json_safe
+from wbc.commands.argtypes import count, out_dir, real
 
 HELP = "walk the biped on the bipedal SLIP template with one solver"
 
@@ -26,32 +27,31 @@ def configure(parser: argparse.ArgumentParser) -> None:
     """Add the options of `wbc walk`."""
     parser.add_argument("--solver", default="fl", help="fl, nullspace, wqp or hqp (default fl)")
     parser.add_argument("--backend", default="proxqp", help="QP backend of wqp/hqp")
-    parser.add_argument("--steps", default="10", metavar="N", help="steps to walk (default 10)")
-    parser.add_argument("--ke", metavar="K", help="energy gain k_E [1/s] (default 5)")
-    parser.add_argument("--ed", metavar="E", help="desired SLIP energy E_d [J] (default 824)")
-    parser.add_argument("--out", metavar="DIR", help="write figures and the log to DIR")
+    parser.add_argument(
+        "--steps", type=count(1, 10**5), default=10, metavar="N", help="steps (default 10)"
+    )
+    parser.add_argument("--ke", type=real(0.0, 1e3), metavar="K", help="k_E [1/s] (default 5)")
+    parser.add_argument(
+        "--ed", type=real(0.0, 1e6, open_lo=True), metavar="E", help="E_d [J] (default 824)"
+    )
+    parser.add_argument("--out", type=out_dir, metavar="DIR", help="write figures and log here")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
 def run(args: argparse.Namespace) -> int:
-    from wbc import checks
     from wbc.apps.walk import walk
     from wbc.tasks.walking import WalkingParams
 
     changes: dict = {"backend": args.backend}
     if args.ke is not None:
-        changes["k_E"] = checks.finite("--ke", args.ke)
+        changes["k_E"] = args.ke
     if args.ed is not None:
-        changes["E_d"] = checks.finite("--ed", args.ed)
+        changes["E_d"] = args.ed
     params = WalkingParams.for_solver(args.solver, **changes)
-    steps = checks.positive("--steps", args.steps)
-    if steps != int(steps):
-        from wbc.exceptions import InvalidParameterError
-
-        raise InvalidParameterError(f"--steps must be a whole number, got {args.steps!r}")
+    steps = args.steps
     quiet = args.quiet or args.json
-    result = walk(params, int(steps), progress=(lambda _line: None) if quiet else None)
+    result = walk(params, steps, progress=(lambda _line: None) if quiet else None)
     summary = result.summary()
     if args.out:
         from wbc.apps import figures

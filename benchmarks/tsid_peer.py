@@ -317,6 +317,9 @@ def print_table(r: dict[str, Any]) -> None:
         fail = f"  ({s['failures']} failed)" if s.get("failures") else ""
         print(f"{'wbc ' + name:<14}{s['median_us']:>9.1f}{s['p99_us']:>9.1f}{s['max_us']:>9.1f}"
               f"{s['cpu_median_us']:>9.1f}  {s['ratio_to_tsid']:>13.2f}{fail}")  # fmt: skip
+    u = r["wbc"]["model_update_all_phases"]
+    print(f"{'(wbc update)':<14}{u['median_us']:>9.1f}{u['p99_us']:>9.1f}{u['max_us']:>9.1f}"
+          f"{u['cpu_median_us']:>9.1f}  RobotModel.update alone, both phases")  # fmt: skip
     st = p["stages"]
     print("TSID stages, medians [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in st.items())
           + f"; {p['failures']} solves not optimal")  # fmt: skip

@@ -25,8 +25,10 @@ A timed TSID step = set the 3 references (prebuilt TrajectorySamples) +
 ``solver.solve`` + ``getActuatorForces`` and ``getAccelerations``. wbc's timing
 (``time_solvers``) sets the targets outside the timed region; the median of TSID's
 reference setting is printed apart, so it can be subtracted. The two are different
-problems (wbc's stack is a strict hierarchy with other gains); the torques of TSID and
-of wbc's ``wqp`` on the first state are printed for information only. The TSID solution
+problems: wbc's single-support stack has other gains (CoM kp 100, kd 20; trunk 200, 30),
+no posture task, and besides |tau| <= 400 friction, unilateral and CoP constraints (a
+0.25 m foot); ``--no-constraints`` times wbc's stacks without them. The torques of TSID and of wbc's
+``wqp`` on the first state are printed for information only. The TSID solution
 is checked against the same weighted least squares solved with numpy on wbc's model
 ("spec check"), and the URDF model TSID loads against ``build_model()`` ("model check").
 
@@ -262,14 +264,17 @@ def _rel(a: Any, b: Any) -> float:
     return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
 
 
-def measure(python: str, samples: int, solvers: list[str], say: Any = None) -> dict[str, Any]:
-    """The whole benchmark: TSID in its venv, then wbc, on the same states."""
+def measure(
+    python: str, samples: int, solvers: list[str], say: Any = None, constraints: bool = True
+) -> dict[str, Any]:
+    """The whole benchmark: TSID in its venv, then wbc, on the same states (`constraints`
+    False: wbc's stacks without their constraints; the states and targets are the same)."""
     from wbc.commands.bench import biped_scenario, machine
 
     say = say or (lambda _line: None)
     check_tsid(python)
     warmup = min(50, samples)
-    scenario = biped_scenario()
+    scenario = biped_scenario(constraints=constraints)
     with tempfile.TemporaryDirectory(prefix="wbc-tsid-") as tmp:
         path = export_states(Path(tmp) / "states.npz", scenario)
         states = load_states(path)
@@ -291,6 +296,7 @@ def measure(python: str, samples: int, solvers: list[str], say: Any = None) -> d
         "samples": samples,
         "warmup": warmup,
         "n_states": len(states["q"]),
+        "wbc_constraints": constraints,
         "tsid": peer,
         "wbc": wbc,
         "torques": torques,
@@ -307,8 +313,10 @@ def print_table(r: dict[str, Any]) -> None:
     print(f"wbc: pinocchio {m['pinocchio']}, proxsuite {m['proxsuite']}; TSID "
           f"{p['versions']['tsid']}: pinocchio {p['versions']['pinocchio']}, "
           f"numpy {p['versions']['numpy']}")  # fmt: skip
+    cons = "with" if r["wbc_constraints"] else "WITHOUT"
     print(f"single support, {r['n_states']} states cycled, {r['samples']} samples "
-          f"(+{r['warmup']} warm-up); control step [us]")  # fmt: skip
+          f"(+{r['warmup']} warm-up), wbc {cons} its stack's constraints; "
+          "control step [us]")  # fmt: skip
     print(f"{'':<14}{'median':>9}{'p99':>9}{'max':>9}{'cpu med':>9}  {'median / TSID':>13}")
     t = p["timing"]
     print(f"{'TSID':<14}{t['median_us']:>9.1f}{t['p99_us']:>9.1f}{t['max_us']:>9.1f}"
@@ -497,6 +505,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solvers", nargs="+", default=["fl", "nullspace", "wqp", "hqp"],
                         metavar="NAME", help="wbc solvers to time")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--no-constraints", action="store_true",
+                        help="time wbc's stacks without their constraints (torque, friction, "
+                             "CoP), closer to TSID's torque bounds alone")  # fmt: skip
     parser.add_argument("--inner", metavar="STATES", help=argparse.SUPPRESS)
     parser.add_argument("--warmup", type=int, default=50, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -517,7 +528,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[tsid_peer] {line} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
 
     try:
-        result = measure(tsid_python(args.tsid_python), args.samples, args.solvers, say)
+        python = tsid_python(args.tsid_python)
+        result = measure(python, args.samples, args.solvers, say, not args.no_constraints)
     except TsidUnavailable as exc:
         print(f"tsid_peer: error: {exc}", file=sys.stderr)
         return 2

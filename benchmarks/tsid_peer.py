@@ -3,7 +3,7 @@
 What it measures: the wall time of one single-support control step of TSID
 (``InverseDynamicsFormulationAccForce`` + ``SolverHQuadProgFast``, version 1.7.1) on the
 paper's 5-link planar biped, over the same sequence of states as ``wbc bench`` times in
-single support (``wbc.commands.bench.biped_scenario()``: 50 states of a swinging leg,
+single support (``wbc.apps.bench.biped_scenario()``: 50 states of a swinging leg,
 cycled), and in the same run the control step (model update + solve) of each wbc solver
 timed by wbc's own ``time_solvers`` (the ``wbc bench`` figures). It prints median, p99
 and max [us] and each wbc solver's median over TSID's median.
@@ -122,7 +122,7 @@ def export_states(path: str | Path, scenario: Any = None) -> Path:
     rotation about +y; the trunk reference is Ry(-angle) at the hip's position.
     """
     if scenario is None:
-        from wbc.commands.bench import biped_scenario
+        from wbc.apps.bench import biped_scenario
 
         scenario = biped_scenario()
     robot = scenario.robot
@@ -241,7 +241,7 @@ def reference_solution(states: dict[str, np.ndarray], scenario: Any, k: int) -> 
 
 def time_wbc(scenario: Any, solvers: list[str], samples: int, warmup: int) -> dict[str, Any]:
     """wbc's `time_solvers` (as `wbc bench`, collector paused); its single-support figures."""
-    from wbc.commands.bench import collector_paused, time_solvers
+    from wbc.apps.bench import collector_paused, time_solvers
 
     with collector_paused():
         timed = time_solvers(scenario, solvers, samples, warmup)
@@ -269,7 +269,7 @@ def measure(
 ) -> dict[str, Any]:
     """The whole benchmark: TSID in its venv, then wbc, on the same states (`constraints`
     False: wbc's stacks without their constraints; the states and targets are the same)."""
-    from wbc.commands.bench import biped_scenario, machine
+    from wbc.apps.bench import biped_scenario, machine
 
     say = say or (lambda _line: None)
     check_tsid(python)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wbc.commands.bench import biped_scenario
+from wbc.apps.bench import biped_scenario
 from wbc.sim import biped as B
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "tsid_peer.py"

@@ -1,4 +1,4 @@
-"""Tests of the live view (wbc/apps/live.py), `wbc live` and examples/live_viser.py.
+"""Tests of the live view (wbc/apps/live/), `wbc live` and examples/live_viser.py.
 
 Fast and without a browser: the session is stepped in the test's thread (as the app's
 loop thread does), the app's frames are drawn by calling `LiveApp.frame` directly.
@@ -27,6 +27,8 @@ from wbc.apps.live import (
     PostureController,
     fallback_controller,
 )
+from wbc.apps.live import session as live_session
+from wbc.apps.live import settings as live_settings
 from wbc.cli import main
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.sim.biped import Biped
@@ -106,7 +108,7 @@ def test_fallback_holds_its_posture():
     s.advance(0.2)
     snap = s.snapshot()
     assert snap.t == pytest.approx(0.2)
-    np.testing.assert_allclose(snap.q, live.POSTURE, atol=1e-9)
+    np.testing.assert_allclose(snap.q, live_session.POSTURE, atol=1e-9)
     assert snap.springs and snap.springs[0][1] > 0  # the CoM is below l0: a loaded spring
 
 
@@ -201,12 +203,12 @@ def test_a_failing_controller_factory_falls_back_and_says_why():
 
 
 def test_long_runs_do_not_grow_the_log(monkeypatch):
-    monkeypatch.setattr(live, "LOG_ROWS", 500)
+    monkeypatch.setattr(live_session, "LOG_ROWS", 500)
     s = still()
     s.advance(0.2)  # 2000 ticks
     assert len(s.sim.log) <= 501
     assert s.snapshot().t == pytest.approx(0.2)
-    np.testing.assert_allclose(s.snapshot().q, live.POSTURE, atol=1e-9)
+    np.testing.assert_allclose(s.snapshot().q, live_session.POSTURE, atol=1e-9)
 
 
 # ------------------------------------------------------------------ the walking controller
@@ -252,7 +254,7 @@ def test_a_solver_switch_brings_the_new_solvers_own_gains(walking_session):
     s = walking_session
     s.set(solver="nullspace", trunk_kp=350.0)
     s.tick()
-    fl_gain = live.solver_gains("fl")["swing_force_kp"]
+    fl_gain = live_settings.solver_gains("fl")["swing_force_kp"]
     np.testing.assert_allclose(s.controller.swing.force_kp, fl_gain)
     while s.snapshot().step == 0 and s.ended is None:
         s.advance(0.01)
@@ -341,7 +343,8 @@ def test_gain_sliders_show_the_gains_in_force(app):
     app.session.set(solver="nullspace", trunk_kp=350.0)
     for _ in range(3):
         app.frame(1 / 30)
-    assert gains["swing_force_kp"].value == live.solver_gains("nullspace")["swing_force_kp"]
+    nullspace = live_settings.solver_gains("nullspace")
+    assert gains["swing_force_kp"].value == nullspace["swing_force_kp"]
     assert gains["trunk_kp"].value == 350.0
     assert app.session.settings.swing_force_kp is None
 

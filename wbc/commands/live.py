@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     port = _number("--port", args.port, int)
     seconds = None if args.seconds is None else _number("--seconds", args.seconds)
     app = LiveApp(LiveSession(settings), host=args.host, port=port)
-    print(f"wbc live: open {app.url} ({app.snapshot.controller})", flush=True)
+    print(f"wbc live: open {app.url} ({app.session.summary})", flush=True)
     if seconds is None:
         app.serve_forever()
         return 0

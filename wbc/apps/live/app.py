@@ -1,7 +1,14 @@
-"""The live view's server (`LiveApp`): the viser server and the real-time loop thread."""
+"""The live view's server (`LiveApp`): the viser server and the thread running the loop.
+
+Per display frame (`display_rate`, 30 Hz by default) the loop thread advances the
+session by speed x elapsed wall time, within a compute budget of 80 % of the frame
+(the rest is for drawing and viser's own thread), then moves the scene and refreshes
+the panel. It is the session's stepping thread: GUI callbacks only queue commands.
+"""
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 
@@ -13,7 +20,9 @@ from wbc.apps.live.scene import RobotScene
 from wbc.apps.live.session import LiveSession, Snapshot
 from wbc.exceptions import InvalidParameterError
 
-# ------------------------------------------------------------------------ app
+__all__ = ["LiveApp"]
+
+_log = logging.getLogger(__name__)
 
 
 class LiveApp:
@@ -46,12 +55,14 @@ class LiveApp:
         self.server.gui.configure_theme(show_share_button=False)
         camera = self.server.initial_camera
         camera.position, camera.look_at = (0.4, -2.8, 0.9), (0.15, 0.0, 0.6)
-        self.scene = RobotScene(self.server, self.session.robot.params, len(self.session._path_s))
+        self.scene = RobotScene(self.server, self.session.robot.params, self.session.path_points)
         self.panel = ControlPanel(self.server, self.session, history)
         self.fps = self.rtf = 0.0  #: smoothed frame rate [1/s] and real-time factor
         self.behind = False  #: most recent frames ran out of compute budget
         self.frames = 0  #: display frames drawn so far
-        self.snapshot: Snapshot  #: the last frame's state, safe to read from any thread
+        #: the last frame's state (None: no controller could start), safe to read from
+        #: any thread
+        self.snapshot: Snapshot | None
         self._late = 0.0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -87,13 +98,13 @@ class LiveApp:
     def frame(self, wall_dt: float, deadline: float | None = None) -> None:
         """One display frame: advance the session by speed x `wall_dt` [s], then draw it."""
         session = self.session
-        t0 = session.sim.state.t
+        t0 = session.time
         kept_up = session.advance(session.settings.speed * wall_dt, deadline)
         snap = session.snapshot()
         if wall_dt > 0.0:  # exponential means over about one second
             a = min(1.0, wall_dt)
             self.fps += a * (1.0 / wall_dt - self.fps)
-            self.rtf += a * ((snap.t - t0) / wall_dt - self.rtf)
+            self.rtf += a * ((session.time - t0) / wall_dt - self.rtf)
             self._late += a * (float(not kept_up) - self._late)
         self.behind = self._late > 0.5
         self.snapshot = snap
@@ -113,7 +124,10 @@ class LiveApp:
             start = time.perf_counter()
             try:  # leave ~20 % of the frame to drawing and to viser's own thread
                 self.frame(min(start - last, 2.0 * period), deadline=start + 0.8 * period)
-            except Exception as exc:  # keep the page alive; say what went wrong
-                self.session.notice = f"view error: {type(exc).__name__}: {exc}"
+            except Exception as exc:  # a bug in the view: keep the page alive, say so
+                notice = f"view error: {type(exc).__name__}: {exc}"
+                if notice != self.session.notice:  # one traceback per error, not per frame
+                    _log.error("live view frame failed", exc_info=exc)
+                self.session.notice = notice
             last = start
             self._stop.wait(max(0.0, start + period - time.perf_counter()))

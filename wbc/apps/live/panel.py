@@ -1,4 +1,10 @@
-"""The live view's GUI panel (`ControlPanel`): readout, controls, plots."""
+"""The live view's GUI panel (`ControlPanel`): readout, controls, plots.
+
+The controls only call the session's command methods (they run in viser's callback
+threads); the readout and the plots are refreshed by the loop thread (`LiveApp`).
+The readout's first line is the run's status: running, paused, stopped (why), or an
+error (a controller that cannot start or that raised), never hidden.
+"""
 
 from __future__ import annotations
 
@@ -9,20 +15,31 @@ import numpy as np
 import viser
 
 from wbc.apps.live.session import LiveSession, Snapshot
-from wbc.apps.live.settings import GAINS, SOLVER_NAMES
+from wbc.apps.live.settings import GAINS
 from wbc.exceptions import WbcError
-from wbc.sim.hybrid import (
-    Mode,
-)
+from wbc.sim.hybrid import Mode
+from wbc.solvers import available_solvers
 
-# ------------------------------------------------------------------------ GUI
-
+__all__ = ["ControlPanel"]
 
 _SECONDS = {"x": {"time": False}}  # uPlot reads x as a date unless told otherwise
+_MARKDOWN = str.maketrans({c: "\\" + c for c in "\\`*_[]<>#|~"})
+
+
+def _md(text: str) -> str:
+    """`text` with Markdown's special characters escaped (messages name fields such as
+    ``push_duration``, whose underscores would otherwise turn into italics)."""
+    return text.translate(_MARKDOWN)
 
 
 class ControlPanel:
-    """The GUI: readout, controls (each forwarded to the session's commands) and plots."""
+    """The GUI: readout, controls (each forwarded to the session's commands) and plots.
+
+    Args:
+        server: the viser server whose GUI to fill.
+        session: the session the controls command and the readout describes.
+        history: time window of the plots [s] (simulated time).
+    """
 
     def __init__(self, server: viser.ViserServer, session: LiveSession, history: float) -> None:
         gui, s = server.gui, session.settings
@@ -55,7 +72,7 @@ class ControlPanel:
                 aspect=2.0,
             )
         with gui.add_folder("Controller"):
-            self.solver = gui.add_dropdown("Solver", SOLVER_NAMES, initial_value=s.solver)
+            self.solver = gui.add_dropdown("Solver", available_solvers(), initial_value=s.solver)
             self.solver.on_update(lambda _: self._set(solver=self.solver.value))
             self._slider("k_E", "k_E [1/s]", 0.0, 20.0, 0.5, s.k_E)
             E_d = s.energy if s.E_d is None else s.E_d
@@ -110,48 +127,60 @@ class ControlPanel:
         handle.on_update(changed)
         return handle
 
-    def update(self, snap: Snapshot, fps: float, rtf: float, behind: bool) -> None:
+    def update(self, snap: Snapshot | None, fps: float, rtf: float, behind: bool) -> None:
         """Refresh the readout and the buttons' states (and the gains after a solver
-        change: unset ones now show the new solver's defaults)."""
-        s = self.session.settings
+        change: unset ones now show the new solver's defaults).
+
+        Args:
+            snap: the session's state (None: there is none, no controller could start).
+            fps: display frame rate [1/s]; rtf: real-time factor achieved.
+            behind: whether the last frames ran out of compute budget.
+        """
+        session, s = self.session, self.session.settings
         if s.solver != self._shown_solver:
             self._shown_solver = s.solver
             for name, handle in self._gains.items():
                 handle.value = min(max(s.gain(name), handle.min), handle.max)
-        self.pause.label = "Resume" if snap.paused else "Pause"
-        self.step.disabled = not snap.paused
-        self.reset.color = "red" if snap.ended else None
-        phase = "single support" if snap.mode is Mode.SINGLE else "double support"
-        if snap.ended:
-            status = f"**Stopped: {snap.ended}.** Press *Reset*."
-        elif snap.paused:
+        self.pause.label = "Resume" if session.paused else "Pause"
+        self.step.disabled = not session.paused
+        self.reset.color = "red" if session.ended else None
+        if session.error:
+            status = f"**Error:** {_md(session.error)}  \n**Stopped.** Press *Reset*."
+        elif session.ended:
+            status = f"**Stopped: {_md(session.ended)}.** Press *Reset*."
+        elif session.paused:
             status = "**Paused.**"
         elif behind:
             status = f"**Cannot keep up:** real-time factor {rtf:.2f} < speed {s.speed:g}."
         else:
             status = "Running."
-        if snap.solver is None:
-            solver = f"`{s.solver}` (not used by the {snap.controller})"
-        elif snap.solver != s.solver:
-            solver = f"`{snap.solver}` → `{s.solver}` at the next touchdown"
+        c = session.controller
+        if c is None:
+            controller, solver = "none", f"`{s.solver}` (no controller runs)"
+        elif c.params.solver != s.solver:
+            controller, solver = type(c).__name__, f"`{c.params.solver}` → `{s.solver}`"
+            solver += " at the next touchdown"
         else:
-            solver = f"`{snap.solver}`"
-        lines = [
-            status,
-            f"controller: {snap.controller}; solver: {solver}",
-            f"t = {snap.t:.4f} s · steps {snap.step} · {phase}"
-            + (" · **push**" if snap.push is not None else ""),
-            f"E = {snap.energy:.1f} J (robot K+U) · {snap.slip_energy:.1f} J (SLIP)",
-            f"trunk rate {snap.trunk_rate:+.3f} rad/s · CoM z {snap.com[1]:.3f} m",
-            f"real-time factor {rtf:.2f} · {fps:.0f} frames/s",
-        ]
-        if self.session.notice:
-            lines.append(f"_{self.session.notice}_")
+            controller, solver = type(c).__name__, f"`{c.params.solver}`"
+        lines = [status, f"controller: {controller}; solver: {solver}"]
+        if snap is not None:
+            phase = "single support" if snap.mode is Mode.SINGLE else "double support"
+            lines += [
+                f"t = {snap.t:.4f} s · steps {snap.step} · {phase}"
+                + (" · **push**" if snap.push is not None else ""),
+                f"E = {snap.energy:.1f} J (robot K+U) · {snap.slip_energy:.1f} J (SLIP)",
+                f"trunk rate {snap.trunk_rate:+.3f} rad/s · CoM z {snap.com[1]:.3f} m",
+            ]
+        lines.append(f"real-time factor {rtf:.2f} · {fps:.0f} frames/s")
+        if session.notice:
+            lines.append(f"_{_md(session.notice)}_")
         self.readout.content = "  \n".join(lines)
 
-    def record(self, snap: Snapshot) -> None:
+    def record(self, snap: Snapshot | None) -> None:
         """Add a sample to the plot history (cleared when time runs backwards: a reset)."""
         h = self._history
+        if snap is None:
+            return
         if h and snap.t < h[-1][0]:
             h.clear()
         if not h or snap.t > h[-1][0]:

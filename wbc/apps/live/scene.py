@@ -1,4 +1,10 @@
-"""The live view's 3-D scene (`RobotScene`): built once, moved every frame."""
+"""The live view's 3-D scene (`RobotScene`): built once, then only moved every frame.
+
+A frame assigns positions, orientations, scales, colours and visibility of existing
+nodes and never creates one, so that drawing costs the same at every frame. The
+robot is drawn in the sagittal plane (x forward, z up); its two physical legs are
+told apart by colour and by a small offset in y.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ import viser
 from wbc.apps.live.session import Snapshot
 from wbc.sim.biped import BipedParams, segment_angles
 
-# ------------------------------------------------------------------------ scene
+__all__ = ["RobotScene"]
 
 
 def _quat_y(theta: float) -> tuple[float, float, float, float]:
@@ -46,7 +52,16 @@ class RobotScene:
     """The 3-D scene, built once; `update` only moves, scales and recolours its nodes.
 
     Everything hangs under ``/world``, which the view shifts so that the robot stays in
-    the middle (`follow`); the ground grid is re-placed at whole metres under it.
+    the middle (`follow`); the ground grid is re-placed at whole metres under it. Drawn:
+    the legs (coloured per physical leg, `Snapshot.leg`), the trunk, the CoM, the
+    active SLIP springs from their virtual feet to the CoM (green to red with the
+    spring force, up to twice the robot's weight), the push (a shaft of 1 m per kN
+    ending at the trunk CoM) and the planned swing-foot path.
+
+    Args:
+        server: the viser server whose scene to fill.
+        params: the robot drawn (segment lengths [m], trunk CoM ratio, mass [kg]).
+        path_points: number of samples of the swing-foot path (`LiveSession.path_points`).
     """
 
     def __init__(self, server: viser.ViserServer, params: BipedParams, path_points: int) -> None:
@@ -121,9 +136,14 @@ class RobotScene:
             for k in range(path_points)
         ]
         self._f_max = 2.0 * p.total_mass * p.gravity  # colour scale: twice the weight [N]
+        self._visible = True
 
-    def update(self, snap: Snapshot, follow: bool) -> None:
-        """Move the nodes to `snap` (centred on the CoM if `follow`)."""
+    def update(self, snap: Snapshot | None, follow: bool) -> None:
+        """Move the nodes to `snap` (centred on the CoM if `follow`); hide the robot when
+        there is nothing to show (None: no controller could start)."""
+        self._show(snap is not None)
+        if snap is None:
+            return
         p = self.params
         phi = segment_angles(snap.q)
         e = [np.array([math.cos(a), math.sin(a)]) for a in phi]
@@ -164,6 +184,18 @@ class RobotScene:
             if path is not None:
                 handle.position = _xyz(path[k], _Y_LEG[swing])
             handle.visible = path is not None
+
+    def _show(self, visible: bool) -> None:
+        """Show or hide the robot's nodes (the springs, push and path have their own
+        per-frame visibility)."""
+        if visible is self._visible:
+            return
+        self._visible = visible
+        for handle in (*self.segments.values(), self.trunk, self.com):
+            handle.visible = visible
+        if not visible:
+            for handle in (*self.springs, self.push, *self.path):
+                handle.visible = False
 
     @staticmethod
     def _line(handle: viser.CylinderHandle, a: np.ndarray, b: np.ndarray, y: float) -> None:

@@ -1,9 +1,30 @@
-"""The live view's closed loop (`LiveSession`), stepped by one thread, commanded from any."""
+"""The closed loop of the live view (`LiveSession`): stepped by one thread, commanded from any.
+
+The session steps a `wbc.sim.loop.ClosedLoop` (the walking controller and a
+`HybridSimulator`) one control period at a time. One thread steps it (`tick`,
+`advance`, `snapshot`); the others (viser runs GUI callbacks in a thread pool) only
+call its command methods (`set`, `push`, `pause`, `step_once`, `reset`, `submit`),
+which validate in the caller's thread and queue the change. The stepping thread
+applies the queue before every control period, so no setting changes in the middle
+of a tick.
+
+When to change what: gains, k_E and E_d apply at the next control period; a new
+solver at the next touchdown (the stacks are rebuilt while the swing task is idle)
+or on reset; alpha and the gait energy define the SLIP gait and apply on reset.
+
+Nothing fails silently. A run that ends (a fall, or a controller `WbcError` such as
+`NoSolutionFound`, which the loop turns into `Outcome.CONTROLLER_FAILURE`) stops
+with the reason in `LiveSession.ended`. A controller that cannot be built, or that
+raises anything else (a bug), stops the run with the message in `LiveSession.error`
+and the traceback on the log (stderr). Either way the session stays up, shows why,
+and waits for a reset; there is no stand-in controller.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import logging
 import math
 import queue
 import time
@@ -12,14 +33,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from wbc import checks
-from wbc.apps.live.settings import LiveSettings, walking_available
-from wbc.exceptions import InvalidParameterError, SimulationError
-from wbc.sim.biped import NQ, Biped, BipedParams
+from wbc.apps.live.settings import LiveSettings
+from wbc.exceptions import InvalidParameterError, SimulationError, WbcError
+from wbc.sim.biped import Biped
 from wbc.sim.hybrid import (
-    ControlOutput,
+    Event,
     EventKind,
     ExternalForce,
     HybridSimulator,
@@ -27,123 +46,38 @@ from wbc.sim.hybrid import (
     SimConfig,
     SimState,
 )
+from wbc.sim.loop import ClosedLoop
 from wbc.sim.slip import SlipParams, slip_energy
-from wbc.task import PD_GAINS
+from wbc.tasks.walking import SlipGait, WalkingController, initial_state, slip_gait
 
-#: simulator log rows kept before `LiveSession` starts a new log (~31 MB)
+__all__ = ["LOG_ROWS", "LiveSession", "Snapshot", "build_controller", "cached_gait"]
+
+_log = logging.getLogger(__name__)
+
+#: plant log rows (`SimConfig.max_rows`) and controller log ticks a session keeps
+#: (~31 MB of plant log): a live run would otherwise grow them without bound
 LOG_ROWS = 100_000
-#: settings that define the SLIP gait, applied on reset
-GAIT_FIELDS = ("alpha", "energy")
-#: fallback posture: crouched (CoM 0.97 m, below the SLIP's l0, so its spring shows),
-#: hip above the stance foot, trunk upright, swing foot 6 cm up (above the clearance)
-POSTURE = np.array([math.pi / 2 - 0.35, 0.7, math.pi + 0.15, -1.0, -0.35])
-
-
-# ------------------------------------------------------------------------ controllers
-
-
-class PostureController:
-    """Computed-torque PD holding a posture: tau = M(q) (kp (q_d - q) - kd qd) + h(q, qd).
-
-    The stand-in for the walking controller while that cannot run; it takes the trunk
-    gains of `LiveSettings` for every joint. The posture is a single-support one, so it
-    never touches down unless pushed.
-
-    Args:
-        posture: joint angles to hold [rad], knees on their branches (q2 > 0, q4 < 0).
-        kp: stiffness [1/s^2]; kd: damping [1/s].
-        params: the robot (Table II by default).
-    """
-
-    name = "posture PD (fallback)"
-
-    def __init__(
-        self,
-        posture: np.ndarray = POSTURE,
-        kp: float = 400.0,
-        kd: float = 40.0,
-        params: BipedParams | None = None,
-    ) -> None:
-        self.posture = checks.array("posture", posture, (NQ,)).copy()
-        self.kp = checks.nonnegative("kp", kp, "[1/s^2]")
-        self.kd = checks.nonnegative("kd", kd, "[1/s]")
-        self.robot = Biped(params)
-
-    def initial_state(self) -> SimState:
-        """At rest in the posture, in single support."""
-        return SimState(q=self.posture.copy(), v=np.zeros(NQ))
-
-    def __call__(self, t: float, s: SimState) -> ControlOutput:
-        qdd = self.kp * (self.posture - s.q) - self.kd * s.v
-        r = self.robot  # M qdd + h is inverse dynamics: one RNEA pass
-        return ControlOutput(pin.rnea(r.model, r.data, s.q, s.v, qdd).copy())
 
 
 @functools.lru_cache(maxsize=8)
-def _gait(alpha: float, energy: float):
-    """The SLIP gait at (alpha, energy), cached: finding its fixed point takes about 1 s."""
-    from wbc.tasks.walking import slip_gait
-
-    return slip_gait(SlipParams(alpha=alpha, E=energy))
-
-
-def fallback_controller(settings: LiveSettings, gait: Any = None) -> PostureController:
-    """`PostureController` with the settings' trunk gains (a `controller_factory`)."""
-    return PostureController(kp=settings.gain("trunk_kp"), kd=settings.gain("trunk_kd"))
+def cached_gait(slip: SlipParams) -> SlipGait:
+    """The SLIP gait of `slip`, cached: finding its fixed point takes about a second,
+    and a reset with an unchanged gait should not wait for it."""
+    return slip_gait(slip)
 
 
-def build_controller(settings: LiveSettings, gait: Any = None) -> Any:
-    """The walking controller for `settings`, or `PostureController` when it cannot run.
+def build_controller(settings: LiveSettings, gait: SlipGait | None = None) -> WalkingController:
+    """The walking controller for `settings` (the default `controller_factory`).
 
     Args:
-        settings: the live settings.
-        gait: the SLIP gait to reuse (`SlipGait`); None computes it from alpha, energy.
+        settings: the live settings (`LiveSettings.walking_params` for the controller).
+        gait: the SLIP gait to reproduce; None: the settings' (`cached_gait`).
 
     Raises:
-        SimulationError: the SLIP has no walking gait at (alpha, energy).
+        SimulationError: the SLIP has no walking gait at the settings' (alpha, energy).
     """
-    if not walking_available():
-        return fallback_controller(settings)
-    from wbc.tasks.walking import WalkingController, WalkingParams
-
-    gait = gait if gait is not None else _gait(settings.alpha, settings.energy)
-    # gains left at their defaults take the solver's own (WalkingParams.for_solver)
-    wp, base = settings.walking_params(), WalkingParams()
-    changed = {k: v for k, v in wp.items() if k != "solver" and v != getattr(base, k)}
-    return WalkingController(base.with_solver(wp["solver"], **changed), gait=gait)
-
-
-def _configure(controller: Any, s: LiveSettings) -> None:
-    """Apply the live-changeable settings (gains, k_E, E_d) to a running controller."""
-    if isinstance(controller, PostureController):
-        controller.kp, controller.kd = s.gain("trunk_kp"), s.gain("trunk_kd")
-        return
-    # WalkingController has no setter for these yet; its tasks read them at every tick.
-    energy = controller.energy
-    E_d = controller.slip.E if s.E_d is None else s.E_d
-    energy.settings = dataclasses.replace(energy.settings, k_E=s.k_E, E_d=E_d)
-    for task, role in ((controller.swing, "swing"), (controller.trunk, "trunk")):
-        for gain in PD_GAINS:
-            setattr(task, gain, s.gain(f"{role}_{gain}"))
-    params = s.walking_params()
-    params.pop("solver")  # the solver changes only with the stacks (`_switch_solver`)
-    controller.params = controller.params.with_(**params)
-
-
-def _initial_state(controller: Any) -> SimState:
-    if isinstance(controller, PostureController):
-        return controller.initial_state()
-    from wbc.tasks.walking import initial_state
-
-    return initial_state(controller)
-
-
-def _solver_of(controller: Any) -> str | None:
-    params = getattr(controller, "params", None)
-    return getattr(params, "solver", None)
-
-
-# ------------------------------------------------------------------------ session
+    gait = gait if gait is not None else cached_gait(settings.slip_params())
+    return WalkingController(settings.walking_params(), gait=gait, log_length=LOG_ROWS)
 
 
 @dataclass(frozen=True)
@@ -153,8 +87,8 @@ class Snapshot:
     Attributes:
         t: time [s]; step: touchdowns; mode: contact mode; q, v: joint state.
         stance_foot, front_foot: world (x, z) [m] (front foot None in single support).
-        leg: physical leg (0 or 1) that is the stance leg (the model relabels the legs
-            at every take-off; the view keeps their colours).
+        leg: physical leg (0 or 1) that is the stance leg. The model relabels the legs
+            at every take-off and back at a re-contact; the view keeps their colours.
         com, com_vel: world CoM (x, z) [m], [m/s].
         trunk_rate: trunk angular velocity d(theta_T)/dt [rad/s].
         energy: kinetic + potential energy of the robot [J].
@@ -162,8 +96,11 @@ class Snapshot:
         springs: (virtual foot (x, z) [m], spring force [N]) of each active SLIP leg.
         swing_path: planned swing-foot path (n, 2) [m], or None when no swing is planned.
         paused: whether time stands still.
-        ended: why the run stopped (a fall, a controller error), else None.
-        controller: name of the running controller; solver: its solver (None: none).
+        ended: why the run stopped (a fall, a controller failure, an error), else None.
+        error: the error that stopped it, if it is one (a controller that cannot be
+            built or that raised something other than a `WbcError`), else None.
+        controller: class name of the running controller ("none" without one);
+        solver: its solver (None without a controller).
         push: the external force acting now (x, z) [N], or None.
     """
 
@@ -184,6 +121,7 @@ class Snapshot:
     swing_path: np.ndarray | None
     paused: bool
     ended: str | None
+    error: str | None
     controller: str
     solver: str | None
     push: np.ndarray | None
@@ -194,10 +132,11 @@ class LiveSession:
 
     Args:
         settings: initial settings.
-        controller_factory: ``factory(settings, gait) -> controller`` (`build_controller`
-            by default); the controller is called as ``controller(t, sim_state)``. If
-            the factory fails, the session runs `fallback_controller` and says why.
-        config: simulator settings (the paper's 0.1 ms control period by default).
+        controller_factory: ``factory(settings) -> WalkingController`` (or a subclass),
+            `build_controller` by default; called at the start and at every reset. The
+            run starts from `wbc.tasks.walking.initial_state` of its controller.
+        config: simulator settings (the paper's 0.1 ms control period by default);
+            `max_rows` is capped at `LOG_ROWS`.
         path_points: number of samples of the planned swing-foot path.
     """
 
@@ -205,7 +144,7 @@ class LiveSession:
         self,
         settings: LiveSettings | None = None,
         *,
-        controller_factory: Callable[[LiveSettings, Any], Any] = build_controller,
+        controller_factory: Callable[[LiveSettings], WalkingController] = build_controller,
         config: SimConfig | None = None,
         path_points: int = 16,
     ) -> None:
@@ -213,16 +152,26 @@ class LiveSession:
         if not isinstance(self.settings, LiveSettings):
             raise InvalidParameterError(f"settings must be a LiveSettings, got {settings!r}")
         self._factory = controller_factory
-        self.sim = HybridSimulator(config=config)
+        config = SimConfig() if config is None else config
+        if isinstance(config, SimConfig) and (config.max_rows or math.inf) > LOG_ROWS:
+            config = dataclasses.replace(config, max_rows=LOG_ROWS)
+        self.sim = HybridSimulator(config=config)  # (which rejects a config of another type)
         self.period = self.sim.config.control_period
         self.robot = Biped(self.sim.biped.params)  # own Data: the simulator's is its own
-        self._commands: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self.path_points = path_points
         self._path_s = np.linspace(0.0, 1.0, path_points)
+        self._commands: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self.controller: WalkingController | None = None
+        self.loop: ClosedLoop | None = None  #: controller + plant, None when none could start
+        self.slip = self.settings.slip_params()  #: the template whose springs are drawn
         self.paused = False
-        self.notice = ""  #: last message for the user (bad gait, solver switch...)
+        self.notice = ""  #: last message for the user (solver switch, rejected setting...)
+        self.ended: str | None = None  #: why the run stopped
+        self.error: str | None = None  #: the error that stopped it, if it is one
+        self.leg = 0  #: physical leg that is the stance leg
         self._pending_steps = 0
         self._debt = 0.0  # simulated time owed to the wall clock [s]
-        self._start(None)
+        self._start()
 
     # ------------------------------------------------------------- commands (any thread)
     def submit(self, command: Callable[[], None]) -> None:
@@ -231,7 +180,7 @@ class LiveSession:
 
     def set(self, **changes: Any) -> None:
         """Change settings (`LiveSettings` fields); bad values raise here, in the caller."""
-        dataclasses.replace(self.settings, **changes)  # validate now
+        self.settings.with_(**changes)  # validate now
         self.submit(lambda: self._apply(changes))
 
     def push(
@@ -244,8 +193,8 @@ class LiveSession:
         """
         given = {"push_force": force, "push_angle": angle, "push_duration": duration}
         given = {k: v for k, v in given.items() if v is not None}
-        dataclasses.replace(self.settings, **given)  # validate now
-        self.submit(lambda: self._push(dataclasses.replace(self.settings, **given)))
+        self.settings.with_(**given)  # validate now
+        self.submit(lambda: self._push(self.settings.with_(**given)))
 
     def pause(self, paused: bool | None = True) -> None:
         """Stop (True) or resume (False) time; None toggles (decided in the stepping thread)."""
@@ -256,30 +205,50 @@ class LiveSession:
         self.submit(lambda: setattr(self, "_pending_steps", self._pending_steps + 1))
 
     def reset(self) -> None:
-        """Restart from the initial state with the current settings (new gait if changed)."""
-        self.submit(self._restart)
+        """Restart from the initial state with the current settings (a new controller)."""
+        self.submit(self._start)
 
     # ------------------------------------------------------------- stepping thread
-    def tick(self) -> None:
-        """Apply the queued commands, then simulate one control period (unless ended)."""
-        self._drain()
-        if self.ended is not None:
-            return
-        s = self.sim.state
+    @property
+    def time(self) -> float:
+        """The plant's time [s] (0 before any run)."""
         try:
-            events = self.sim.step(self.controller(s.t, s))
-        except Exception as exc:  # a failing controller must not take the view down
-            self.ended = f"controller error at t = {s.t:.3f} s: {type(exc).__name__}: {exc}"
-            return
-        if len(self.sim.log) > LOG_ROWS:
-            self._trim_logs()
-        for e in events:
-            if e.kind in (EventKind.TAKEOFF, EventKind.RECONTACT):
-                self.leg = 1 - self.leg
-            elif e.kind is EventKind.TOUCHDOWN and self._solver_pending():
-                self._switch_solver()
-            elif e.kind is EventKind.END:
-                self.ended = f"{e.details['outcome']} at t = {e.t:.3f} s"
+            return self.sim.state.t
+        except SimulationError:  # the plant has never been reset: no controller started
+            return 0.0
+
+    @property
+    def summary(self) -> str:
+        """One line on what runs: the controller and solver, or the error."""
+        if self.error is not None:
+            return f"error: {self.error}"
+        if self.controller is None:
+            return "no controller"
+        return f"{type(self.controller).__name__}, solver {self.controller.params.solver!r}"
+
+    def tick(self) -> list[Event]:
+        """Apply the queued commands, then run one control period (unless the run ended).
+
+        Returns:
+            The plant's events of the period.
+        """
+        self._drain()
+        if self.ended is not None or self.loop is None:
+            return []
+        t = self.loop.state.t
+        try:
+            events = self.loop.tick()
+            for e in events:
+                if e.kind in (EventKind.TAKEOFF, EventKind.RECONTACT):
+                    self.leg = 1 - self.leg  # a take-off, and its undoing, swap the legs
+                elif e.kind is EventKind.TOUCHDOWN and self._solver_pending():
+                    self._switch_solver()
+                elif e.kind is EventKind.END:
+                    self.ended = _why(e)
+        except Exception as exc:  # WbcErrors are the loop's outcomes: this is a bug
+            self._fail(f"{type(exc).__name__} at t = {t:.4f} s: {exc}", exc)
+            return []
+        return events
 
     def advance(self, duration: float, deadline: float | None = None) -> bool:
         """Simulate `duration` [s] more (nothing while paused but single steps).
@@ -309,9 +278,14 @@ class LiveSession:
                 return False
         return True
 
-    def snapshot(self) -> Snapshot:
-        """The current state for display (call from the stepping thread)."""
-        s, b = self.sim.state, self.robot
+    def snapshot(self) -> Snapshot | None:
+        """The current state for display (call from the stepping thread); None when there
+        is no state to show (no controller could ever start: see `error`)."""
+        try:
+            s = self.sim.state
+        except SimulationError:
+            return None
+        b = self.robot
         stance = np.asarray(s.stance_foot)
         com = stance + b.com(s.q)
         com_vel = b.com_velocity(s.q, s.v)
@@ -322,6 +296,7 @@ class LiveSession:
             length = float(np.linalg.norm(com - foot))
             if length < slip.l0:
                 springs.append((foot, slip.k * (slip.l0 - length)))
+        c = self.controller
         return Snapshot(
             t=s.t,
             step=s.step,
@@ -340,8 +315,9 @@ class LiveSession:
             swing_path=self._swing_path(s, com),
             paused=self.paused,
             ended=self.ended,
-            controller=getattr(self.controller, "name", type(self.controller).__name__),
-            solver=_solver_of(self.controller),
+            error=self.error,
+            controller="none" if c is None else type(c).__name__,
+            solver=None if c is None else c.params.solver,
             push=self._push_now(s.t),
         )
 
@@ -356,66 +332,68 @@ class LiveSession:
                 command()
             except Exception as exc:  # a failed command must not stop the loop: say why
                 self.notice = f"{type(exc).__name__}: {exc}"
+                if not isinstance(exc, WbcError):
+                    _log.error("live view command failed", exc_info=exc)
+
+    def _fail(self, message: str, exc: BaseException) -> None:
+        """Stop the run on an error: shown on the page; a non-WbcError's traceback logged."""
+        self.error = self.ended = message
+        if not isinstance(exc, WbcError):
+            _log.error("live view: %s", message, exc_info=exc)
+        if self.loop is not None and self.loop.outcome is None:
+            self.sim.abort(error=type(exc).__name__, message=str(exc))
 
     def _apply(self, changes: dict[str, Any]) -> None:
-        self.settings = dataclasses.replace(self.settings, **changes)
+        self.settings = self.settings.with_(**changes)
+        c = self.controller
+        if c is None:
+            return
         if self._solver_pending():  # until then the running solver keeps its own defaults
-            current = dataclasses.replace(self.settings, solver=_solver_of(self.controller))
-            _configure(self.controller, current)
+            params = self.settings.with_(solver=c.params.solver).walking_params()
             self.notice = f"solver {self.settings.solver!r} applies at the next touchdown"
         else:
-            _configure(self.controller, self.settings)
+            params = self.settings.walking_params()
+        if params != c.params:
+            c.set_params(params)
 
     def _solver_pending(self) -> bool:
-        current = _solver_of(self.controller)
-        return current is not None and current != self.settings.solver
+        c = self.controller
+        return c is not None and c.params.solver != self.settings.solver
 
     def _switch_solver(self) -> None:
-        """New stacks for the new solver; the new controller's swing replans at take-off."""
+        """The new solver's stacks, and its defaults for the unset gains (at a touchdown:
+        the swing task is idle, and the next take-off plans the swing with them)."""
+        c, new = self.controller, self.settings.solver
+        previous = c.params
         try:
-            controller = self._factory(self.settings, getattr(self.controller, "gait", None))
-            _configure(controller, self.settings)
-        except Exception as exc:  # keep walking with the old solver
-            self.notice = f"solver {self.settings.solver!r} failed: {type(exc).__name__}: {exc}"
-            self.settings = dataclasses.replace(self.settings, solver=_solver_of(self.controller))
+            c.set_params(self.settings.walking_params())
+        except WbcError as exc:  # keep walking with the old solver
+            c.set_params(previous)
+            self.settings = self.settings.with_(solver=previous.solver)
+            self.notice = f"solver {new!r} failed: {type(exc).__name__}: {exc}"
             return
-        self.controller = controller
-        self.notice = f"solver {self.settings.solver!r} active since t = {self.sim.state.t:.3f} s"
+        self.notice = f"solver {new!r} active since t = {self.sim.state.t:.3f} s"
 
-    def _restart(self) -> None:
-        gait = getattr(self.controller, "gait", None)
-        slip = getattr(gait, "params", None)
-        s = self.settings
-        if slip is not None and (slip.alpha, slip.E) != (s.alpha, s.energy):
-            gait = None  # the factory computes the new one (about 1 s)
-        self._start(gait)
-
-    def _start(self, gait: Any) -> None:
-        """A new run with the factory's controller; if that fails, with the fallback.
-
-        The view must come up (and come back after a reset) whatever the controller
-        does, and say what went wrong.
-        """
-        try:
-            self._adopt(self._factory(self.settings, gait))
-            self.notice = ""
-        except Exception as exc:
-            self._adopt(fallback_controller(self.settings))
-            self.notice = f"{type(exc).__name__}: {exc} (running the posture fallback)"
-
-    def _adopt(self, controller: Any) -> None:
-        """Start a run from the controller's initial state."""
-        _configure(controller, self.settings)
-        state0 = _initial_state(controller)
+    def _start(self) -> None:
+        """A new run: the factory's controller from its initial state, or the error."""
         self.sim.set_forces(())
-        self.sim.reset(state0)
-        self.controller = controller
-        self.slip = getattr(controller, "slip", None) or SlipParams(
-            alpha=self.settings.alpha, E=self.settings.energy
-        )
-        self.leg, self.ended, self._debt = 0, None, 0.0
+        self.controller = self.loop = None
+        self.leg, self._debt, self.ended, self.error = 0, 0.0, None, None
+        try:
+            controller = self._factory(self.settings)
+            controller.set_params(self.settings.walking_params())
+            loop = ClosedLoop(controller, self.sim)
+            loop.reset(initial_state(controller))
+        except Exception as exc:
+            self._fail(f"the walking controller cannot start: {type(exc).__name__}: {exc}", exc)
+            return
+        self.controller, self.loop, self.slip = controller, loop, controller.slip
+        self.notice = ""
 
     def _push(self, s: LiveSettings) -> None:
+        if self.loop is None:
+            self.notice = "no run to push"
+            return
         t, p = self.sim.state.t, self.robot.params
         a = math.radians(s.push_angle)
         push = ExternalForce(
@@ -426,23 +404,6 @@ class LiveSession:
             offset=(p.com_ratio * p.trunk_length, 0.0),  # the trunk CoM
         )
         self.sim.set_forces([f for f in self.sim.forces if f.t_end > t] + [push])
-
-    def _trim_logs(self) -> None:
-        """Drop the simulator's and the controller's logs, which a live run would grow forever.
-
-        `HybridSimulator.reset` from its own current state starts a new log and leaves
-        the motion unchanged; it is done in single support only, where no closed-chain
-        consistency check can trip.
-        """
-        s = self.sim.state
-        if s.mode is not Mode.SINGLE:
-            return
-        try:
-            self.sim.reset(s)
-        except SimulationError:  # e.g. the foot grazing the ground: try at the next tick
-            return
-        if hasattr(self.controller, "log"):
-            self.controller.log = type(self.controller.log)()
 
     def _push_now(self, t: float) -> np.ndarray | None:
         on = [f.force for f in self.sim.forces if f.t_start <= t < f.t_end]
@@ -455,7 +416,7 @@ class LiveSession:
         leg angle beta (eq. (13)); sweeping the CoM about the stance foot at its present
         distance gives the world path the foot will follow if the CoM keeps that radius.
         """
-        swing = getattr(self.controller, "swing", None)
+        swing = None if self.controller is None else self.controller.swing
         if s.mode is not Mode.SINGLE or swing is None or swing.beta_start is None:
             return None
         d = com - np.asarray(s.stance_foot)
@@ -463,3 +424,10 @@ class LiveSession:
         betas = swing.beta_start + self._path_s * (swing.beta_td - swing.beta_start)
         pts = [r * np.array([math.cos(b), math.sin(b)]) + swing.shape(b)[0] for b in betas]
         return np.asarray(s.stance_foot) + np.array(pts)
+
+
+def _why(end: Event) -> str:
+    """Why a run ended, from its END event (with the controller's error, if any)."""
+    d = end.details
+    why = f"{d['outcome']} at t = {end.t:.3f} s"
+    return f"{why}: {d['error']}: {d.get('message', '')}" if "error" in d else why

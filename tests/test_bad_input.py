@@ -350,7 +350,7 @@ def test_walk_with_an_infeasible_qp_ends_with_an_outcome(gait):
     [
         (["walk", "--solver", "bogus"], "unknown solver 'bogus'; available: fl, hqp"),
         (["walk", "--steps", "-3"], "argument --steps: value must be an integer in [1, 100000]"),
-        (["walk", "--steps", "2.5"], "argument --steps: value must be an integer, got 2.5"),
+        (["walk", "--steps", "2.5"], "--steps: value must be an integer in [1, 100000], got '2.5'"),
         (["walk", "--ke", "nan"], "argument --ke: value must be finite, got 'nan'"),
         (["walk", "--ed", "1e308"], "argument --ed: value must be in (0, 1e+06]"),
         (["walk", "--out", "/dev/null/sub"], "argument --out: '/dev/null/sub' is not a folder"),
@@ -358,6 +358,10 @@ def test_walk_with_an_infeasible_qp_ends_with_an_outcome(gait):
         (["slip", "--grid", "1e6", "3"], "--grid NZ must be an integer in [1, 1000]"),
         (["walk", "--solver", "wqp", "--backend", "bogus"], "unknown QP backend 'bogus'"),
         (["robustness", "--solver", "bogus"], "unknown solver 'bogus'"),
+        (["live", "--host", "999.1.1.1"], "argument --host: cannot resolve the host '999.1.1.1'"),
+        (["live", "--host", "10.9.9.9"], "cannot listen on 10.9.9.9:8080"),
+        (["live", "--seconds", "inf"], "argument --seconds: value must be finite, got 'inf'"),
+        (["live", "--port", "70000"], "argument --port: value must be an integer in [0, 65535]"),
     ],
 )
 def test_cli_prints_one_line_and_exits_2(argv, needle, capsys):

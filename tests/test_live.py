@@ -542,7 +542,7 @@ def test_cli_live_serves_and_rejects_bad_options(capsys):
     out = capsys.readouterr().out
     assert "http://127.0.0.1:" in out and "(WalkingController, solver 'fl')" in out
     assert main(["live", "--port", "eighty"]) == 2
-    assert "--port must be an integer, got 'eighty'" in capsys.readouterr().err
+    assert "argument --port: value must be a real number, got 'eighty'" in capsys.readouterr().err
     assert main(["live", "--solver", "foo"]) == 2
     assert "unknown solver 'foo'" in capsys.readouterr().err
 

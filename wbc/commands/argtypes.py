@@ -33,8 +33,12 @@ def count(lo: int = 1, hi: int = 10**6) -> Callable[[str], object]:
 
     def check(text: str) -> int:
         from wbc import checks
+        from wbc.exceptions import InvalidParameterError
 
-        return checks.integer("value", checks.finite("value", text), lo, hi)
+        x = checks.finite("value", text)
+        if not (x.is_integer() and lo <= x <= hi):
+            raise InvalidParameterError(f"value must be an integer in [{lo}, {hi}], got {text!r}")
+        return int(x)
 
     return _typed("count", check)
 

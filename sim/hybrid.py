@@ -60,14 +60,8 @@ paper's model holds the feet bilaterally.
 
 from __future__ import annotations
 
-import json
 import math
-from bisect import bisect_right
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from enum import Enum, IntEnum
-from itertools import pairwise
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -75,8 +69,32 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from wbc import checks
-from wbc.exceptions import InvalidParameterError, ShapeError, SimulationError, UnknownNameError
-from wbc.sim.biped import DS_METHODS, NQ, XZ, Biped, PointForce, relabel, relabel_torque
+from wbc.exceptions import InvalidParameterError, ShapeError, SimulationError
+from wbc.sim.biped import NQ, XZ, Biped
+from wbc.sim.hybrid_types import (
+    Event,
+    EventKind,
+    ExternalForce,
+    Outcome,
+    SimConfig,
+    Terrain,
+)
+from wbc.sim.interface import ControlOutput, Mode, SimState, relabel, relabel_torque
+from wbc.sim.sim_log import (
+    _C_COM,
+    _C_COM_VEL,
+    _C_F_FRONT,
+    _C_F_STANCE,
+    _C_KINETIC,
+    _C_MODE,
+    _C_POTENTIAL,
+    _C_Q,
+    _C_STANCE,
+    _C_STEP,
+    _C_TAU,
+    _C_V,
+    SimLog,
+)
 
 __all__ = [
     "ControlOutput",
@@ -92,400 +110,8 @@ __all__ = [
     "Terrain",
 ]
 
-
-class Mode(IntEnum):
-    """Contact mode (logged as its integer value)."""
-
-    SINGLE = 1
-    DOUBLE = 2
-
-
-class Outcome(Enum):
-    """How a run ended."""
-
-    OK = "ok"  #: reached the requested time or number of steps
-    FALL = "fall"
-    FOOT_BELOW_GROUND = "foot_below_ground"
-    KNEE_SINGULAR = "knee_singular"
-    DIVERGED = "diverged"
-    UNILATERAL_VIOLATION = "unilateral_violation"
-    FRICTION_VIOLATION = "friction_violation"
-    CONTROLLER_FAILURE = "controller_failure"  #: the controller raised (see `abort`)
-
-
-class EventKind(Enum):
-    """Kinds of `Event`; violation episodes are sampled at the control period."""
-
-    TOUCHDOWN = "touchdown"
-    TAKEOFF = "takeoff"
-    RECONTACT = "recontact"  #: the lifted foot landed again: the take-off is undone
-    UNILATERAL_VIOLATION = "unilateral_violation"  #: an episode of pulling contact force
-    FRICTION_VIOLATION = "friction_violation"  #: an episode outside the friction cone
-    END = "end"  #: the run ended; details["outcome"] says how
-
-
-@dataclass(frozen=True)
-class Event:
-    """A discrete event: its kind, time [s] and JSON-serialisable details."""
-
-    kind: EventKind
-    t: float
-    details: dict[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Terrain:
-    """Piecewise-constant ground height z(x).
-
-    Attributes:
-        edges: increasing x positions of the step edges [m].
-        heights: ``len(edges) + 1`` heights [m]; heights[i] holds for
-            edges[i-1] <= x < edges[i]. The default is flat ground z = 0.
-    """
-
-    edges: tuple[float, ...] = ()
-    heights: tuple[float, ...] = (0.0,)
-
-    def __post_init__(self) -> None:
-        edges = tuple(float(x) for x in checks.array("edges", self.edges, (None,)))
-        heights = tuple(float(x) for x in checks.array("heights", self.heights, (None,)))
-        if len(heights) != len(edges) + 1:
-            raise InvalidParameterError(
-                f"heights must have len(edges) + 1 = {len(edges) + 1} entries, got {len(heights)}"
-            )
-        if any(b <= a for a, b in pairwise(edges)):
-            raise InvalidParameterError(f"edges must be strictly increasing, got {edges}")
-        object.__setattr__(self, "edges", edges)
-        object.__setattr__(self, "heights", heights)
-
-    def height(self, x: float) -> float:
-        """Ground height [m] at x [m]."""
-        return self.heights[bisect_right(self.edges, x)]
-
-
-@dataclass(frozen=True)
-class ExternalForce:
-    """A world-frame force (fx, fz) [N] at a point of `frame`, on for [t_start, t_start + duration).
-
-    The point is the frame origin moved by `offset` in the frame's (x, z) axes [m]
-    (the trunk CoM: ``frame="hip", offset=(com_ratio * trunk_length, 0)``). Frames are
-    roles, so a force on ``"swing_foot"`` follows whichever leg is swinging.
-    """
-
-    frame: str
-    force: tuple[float, float]
-    t_start: float
-    duration: float
-    offset: tuple[float, float] = (0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        checks.finite("t_start", self.t_start)
-        checks.positive("duration", self.duration, "[s]")
-        PointForce(self.frame, self.force, self.offset)  # validates frame type and shapes
-
-    @property
-    def t_end(self) -> float:
-        return float(self.t_start) + float(self.duration)
-
-    @property
-    def load(self) -> PointForce:
-        return PointForce(self.frame, self.force, self.offset)
-
-
-@dataclass(frozen=True)
-class SimConfig:
-    """Settings of `HybridSimulator` (times [s], lengths [m]).
-
-    Attributes:
-        control_period: zero-order-hold period of the torques (the paper's 0.1 ms).
-        substeps: fixed RK4 steps per control period.
-        double_support: ``"kkt"`` (constrained system solved by pinocchio, the
-            default: one evaluation costs ~40% of a "gamma" one here) or ``"gamma"``
-            (the paper's reduced model, eq. (10)-(11)); both give the same
-            accelerations and forces to round-off (tested).
-        mu: friction coefficient of the cone |f_x| <= mu f_z.
-        strict_unilateral: end the run when a normal force pulls (f_z < 0).
-        strict_friction: end the run when a force leaves the friction cone.
-        force_takeoff: take off when the stance (rear) normal force in double support
-            falls through 0, instead of letting it pull.
-        clearance: height the swing foot must clear before touchdown is armed.
-        fall_height: FALL when the CoM is less than this above the stance foot.
-        ground_tolerance: depth the unarmed swing foot may reach under the ground
-            before a re-contact or FOOT_BELOW_GROUND, the tolerance of initial-state
-            checks, and the height jump of the touchdown guard that marks a terrain
-            riser strike.
-        recontact: a lifted foot that comes back to the ground before it is armed,
-            behind the stance foot, lands again (inelastic impact, eq. (5)) and the
-            robot is back in double support on the same two footholds: physically a
-            foot that has just let go (e.g. a forced take-off under a delayed or noisy
-            command) and is pushed down again stays on the ground. False: such a
-            foot ends the run with FOOT_BELOW_GROUND. A foot in front of the stance
-            foot that hits the ground unarmed always ends it (a stumble).
-        terminal_guards: False disables FALL, FOOT_BELOW_GROUND and KNEE_SINGULAR
-            (for studies of the unforced flow); DIVERGED always stays on.
-        event_time_tol: time tolerance of event location.
-        record: which control samples the log keeps as rows: ``"all"`` (the default),
-            ``"none"`` (no rows: events and outcome only), or an int N >= 1 (every N-th
-            sample counted from `reset`, N = 1 being "all"). Unless "none", the final
-            state is logged too. Violation episodes are tracked at every sample anyway;
-            `wbc.sim.gait` interpolates between rows, so thinning coarsens its VLOs.
-        max_rows: keep only the latest `max_rows` rows (older ones are dropped, memory
-            stays bounded), for long or live runs; None keeps all.
-    """
-
-    control_period: float = 1e-4
-    substeps: int = 1
-    double_support: str = "kkt"
-    mu: float = 1.0
-    strict_unilateral: bool = False
-    strict_friction: bool = False
-    force_takeoff: bool = True
-    clearance: float = 0.01
-    fall_height: float = 0.4
-    ground_tolerance: float = 1e-6
-    recontact: bool = True
-    terminal_guards: bool = True
-    event_time_tol: float = 1e-10
-    record: str | int = "all"
-    max_rows: int | None = None
-
-    def __post_init__(self) -> None:
-        checks.positive("control_period", self.control_period, "[s]")
-        if (
-            not isinstance(self.substeps, int)
-            or isinstance(self.substeps, bool)
-            or (self.substeps < 1)
-        ):
-            raise InvalidParameterError(f"substeps must be an int >= 1, got {self.substeps!r}")
-        if self.double_support not in DS_METHODS:
-            raise UnknownNameError("double-support method", self.double_support, DS_METHODS)
-        checks.nonnegative("mu", self.mu)
-        checks.nonnegative("clearance", self.clearance, "[m]")
-        checks.finite("fall_height", self.fall_height)
-        checks.positive("ground_tolerance", self.ground_tolerance, "[m]")
-        checks.in_range("event_time_tol", self.event_time_tol, 0.0, self.control_period)
-        for name in (
-            "strict_unilateral",
-            "strict_friction",
-            "force_takeoff",
-            "recontact",
-            "terminal_guards",
-        ):
-            if not isinstance(getattr(self, name), bool):
-                raise InvalidParameterError(f"{name} must be a bool, got {getattr(self, name)!r}")
-        if self.record not in ("all", "none") and not _is_count(self.record):
-            raise InvalidParameterError(
-                f'record must be "all", "none" or an int N >= 1 (every N-th sample), '
-                f"got {self.record!r}"
-            )
-        if self.max_rows is not None and not _is_count(self.max_rows):
-            raise InvalidParameterError(
-                f"max_rows must be None or an int >= 1, got {self.max_rows!r}"
-            )
-
-    @property
-    def record_every(self) -> int:
-        """Control samples per logged row: 1 for "all", N for an int, 0 for "none"."""
-        if self.record == "all":
-            return 1
-        return 0 if self.record == "none" else self.record
-
-
-def _is_count(x: object) -> bool:
-    """An int >= 1 (not a bool)."""
-    return isinstance(x, int) and not isinstance(x, bool) and x >= 1
-
-
-@dataclass(frozen=True)
-class ControlOutput:
-    """What a controller may return instead of a bare torque vector.
-
-    Attributes:
-        tau: joint torques (5,) [N m], held over the control period.
-        request_takeoff: in double support, lift the rear foot now (ignored otherwise).
-    """
-
-    tau: np.ndarray
-    request_takeoff: bool = False
-
-
-def _zero2() -> np.ndarray:
-    return np.zeros(2)
-
-
-@dataclass(frozen=True, slots=True)
-class SimState:
-    """A read-only snapshot of the hybrid state (also the initial state of `reset`).
-
-    Attributes:
-        q: joint angles (5,) [rad]; v: joint rates (5,) [rad/s].
-        t: time [s].
-        mode: contact mode.
-        stance_foot: world (x, z) of the stance foot [m]; world = stance_foot + model.
-        front_foot: world (x, z) of the front foot in double support [m], else None
-            (for `reset`, None means: wherever the swing foot is).
-        step: number of touchdowns so far.
-        stance_force, front_force: ground forces (x, z) [N] on the stance and front
-            feet at the last control sample (zero before the first one).
-        armed: touchdown armed (swing foot has cleared `clearance`); None in `reset`
-            means: armed iff the swing foot is above the clearance now.
-    """
-
-    q: np.ndarray
-    v: np.ndarray
-    t: float = 0.0
-    mode: Mode = Mode.SINGLE
-    stance_foot: np.ndarray = field(default_factory=_zero2)
-    front_foot: np.ndarray | None = None
-    step: int = 0
-    stance_force: np.ndarray = field(default_factory=_zero2)
-    front_force: np.ndarray = field(default_factory=_zero2)
-    armed: bool | None = None
-
-
-# ------------------------------------------------------------------------------ log
-
-_COLUMNS = (
-    ("t", 1),
-    ("q", NQ),
-    ("v", NQ),
-    ("tau", NQ),
-    ("mode", 1),
-    ("step", 1),
-    ("com", 2),  # world CoM (x, z) [m]
-    ("com_vel", 2),  # [m/s]
-    ("stance_force", 2),  # ground force on the stance (base / rear) foot [N]
-    ("front_force", 2),  # on the front foot (zero in single support) [N]
-    ("kinetic", 1),  # [J]
-    ("potential", 1),  # m g z_G in the world [J]
-    ("stance_foot", 2),  # world (x, z) [m]
-)
-_SLICES: dict[str, slice | int] = {}
-_col = 0
-for _name, _width in _COLUMNS:
-    _SLICES[_name] = _col if _width == 1 else slice(_col, _col + _width)
-    _col += _width
-_NCOL = _col
-_INT_COLUMNS = ("mode", "step")
-_C_Q, _C_V, _C_TAU, _C_MODE, _C_STEP = (_SLICES[k] for k in ("q", "v", "tau", "mode", "step"))
-_C_COM, _C_COM_VEL, _C_F_STANCE, _C_F_FRONT = (
-    _SLICES[k] for k in ("com", "com_vel", "stance_force", "front_force")
-)
-_C_KINETIC, _C_POTENTIAL, _C_STANCE = (_SLICES[k] for k in ("kinetic", "potential", "stance_foot"))
 _POSITION = pin.KinematicLevel.POSITION
 
-
-class SimLog:
-    """Samples of a run (one row per control sample, plus the final state) and its events.
-
-    Arrays are read through attributes named as the columns (``log.t``, ``log.q``,
-    ``log.com``, ...; see `COLUMNS`); rows live in preallocated chunks.
-
-    Args:
-        chunk: rows per preallocated chunk.
-        max_rows: keep only the latest `max_rows` rows (None: all); memory stays
-            below max_rows + chunk rows.
-
-    Attributes:
-        events: the run's `Event` list, in time order.
-        outcome: how the run ended (None while it runs).
-        meta: JSON-serialisable description (config, parameters).
-    """
-
-    COLUMNS = tuple(name for name, _ in _COLUMNS)
-
-    def __init__(self, chunk: int = 8192, max_rows: int | None = None):
-        self._chunk = chunk
-        self._max_rows = max_rows
-        self._full: list[np.ndarray] = []
-        self._buf = np.empty((chunk, _NCOL))
-        self._n = 0
-        self._cache: np.ndarray | None = None
-        self.events: list[Event] = []
-        self.outcome: Outcome | None = None
-        self.meta: dict[str, Any] = {}
-
-    def _row(self) -> np.ndarray:
-        """A view of the next row, to fill in place."""
-        if self._n == self._chunk:
-            self._full.append(self._buf)
-            m = self._max_rows
-            if m is not None and (len(self._full) - 1) * self._chunk >= m:
-                self._buf = self._full.pop(0)  # only rows older than the last m: reuse it
-            else:
-                self._buf = np.empty((self._chunk, _NCOL))
-            self._n = 0
-        row = self._buf[self._n]
-        self._n += 1
-        self._cache = None
-        return row
-
-    def __len__(self) -> int:
-        n = len(self._full) * self._chunk + self._n
-        return n if self._max_rows is None else min(n, self._max_rows)
-
-    def table(self) -> np.ndarray:
-        """All (kept) rows as one (n, columns) array."""
-        if self._cache is None:
-            table = np.concatenate([*self._full, self._buf[: self._n]])
-            if self._max_rows is not None and len(table) > self._max_rows:
-                table = table[-self._max_rows :]
-            self._cache = table
-        return self._cache
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        if name.startswith("_") or name not in _SLICES:
-            raise AttributeError(name)
-        col = self.table()[:, _SLICES[name]]
-        return col.astype(int) if name in _INT_COLUMNS else col
-
-    @property
-    def stance_x(self) -> np.ndarray:
-        """World x of the stance foot [m] per row."""
-        return self.stance_foot[:, 0]
-
-    @property
-    def total_energy(self) -> np.ndarray:
-        """Kinetic + potential energy [J] per row."""
-        return self.kinetic + self.potential
-
-    def events_of(self, kind: EventKind) -> list[Event]:
-        return [e for e in self.events if e.kind is kind]
-
-    def save(self, path: str | Path) -> Path:
-        """Write arrays, events, outcome and meta to an ``.npz`` file."""
-        path = Path(path)
-        events = [{"kind": e.kind.value, "t": e.t, "details": e.details} for e in self.events]
-        np.savez(
-            path,
-            table=self.table(),
-            columns=np.array(self.COLUMNS),
-            events=np.array(json.dumps(events)),
-            outcome=np.array("" if self.outcome is None else self.outcome.value),
-            meta=np.array(json.dumps(self.meta)),
-        )
-        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
-
-    @classmethod
-    def load(cls, path: str | Path) -> SimLog:
-        """Read a log written by `save`."""
-        with np.load(Path(path), allow_pickle=False) as f:
-            if tuple(str(c) for c in f["columns"]) != cls.COLUMNS:
-                raise InvalidParameterError(f"{path}: columns {f['columns']} are not a SimLog's")
-            table = f["table"]
-            log = cls(chunk=max(1, len(table)))
-            log._buf, log._n = table.copy(), len(table)
-            log.events = [
-                Event(EventKind(e["kind"]), e["t"], e["details"])
-                for e in json.loads(str(f["events"]))
-            ]
-            outcome = str(f["outcome"])
-            log.outcome = Outcome(outcome) if outcome else None
-            log.meta = json.loads(str(f["meta"]))
-        return log
-
-
-# ------------------------------------------------------------------------ simulator
 
 # guard indices; every guard triggers when it falls from > 0 to <= 0
 _G_TOUCHDOWN, _G_BELOW, _G_FALL, _G_KNEE_STANCE, _G_KNEE_SWING = range(5)
@@ -513,6 +139,7 @@ _TERMINAL = {
     _G_FRIC_STANCE: Outcome.FRICTION_VIOLATION,
     _G_FRIC_FRONT: Outcome.FRICTION_VIOLATION,
 }
+
 
 def _jsonable(x: Any) -> Any:
     if isinstance(x, np.ndarray):

@@ -24,8 +24,11 @@ import numpy as np
 import pinocchio as pin
 
 from wbc import checks
-from wbc.sim.biped import NQ, Biped, from_segment_angles
-from wbc.sim.hybrid import ControlOutput, EventKind, HybridSimulator, Mode, SimState
+from wbc.sim.biped import Biped
+from wbc.sim.biped_model import NQ, from_segment_angles
+from wbc.sim.hybrid import HybridSimulator
+from wbc.sim.hybrid_types import EventKind
+from wbc.sim.interface import ControlOutput, Mode, SimState
 from wbc.sim.loop import ClosedLoop
 
 __all__ = ["HOLD_POSTURE", "WALK_POSTURE", "HoldPD", "SteppingPD", "simulator_benchmark"]
@@ -99,13 +102,15 @@ class SteppingPD(HoldPD):
         self.swing_time = checks.positive("swing_time", swing_time, "[s]")
         self.double_time = checks.positive("double_time", double_time, "[s]")
         self._phase: tuple | None = None
+        self._foot_id = self.biped.frame_ids["swing_foot"]
+        self._hip_id = self.biped.frame_ids["hip"]
 
     def __call__(self, t: float, state: SimState) -> ControlOutput:
-        b, q = self.biped, state.q
+        fast, q = self.biped.fast, state.q  # unchecked: the plant's state is well-formed
         phase = (state.mode, state.step, state.stance_foot[0])
         if phase != self._phase:  # a new phase: remember where it started
             self._phase, self._t0, self._q0 = phase, t, q.copy()
-            self._foot0 = b._point_xz(b._sw, q)
+            self._foot0 = fast.point(self._foot_id, q)
         elapsed = t - self._t0
         if state.mode is Mode.DOUBLE:
             tau = self.torque(q, state.v, self._q0)
@@ -115,10 +120,11 @@ class SteppingPD(HoldPD):
         q_ref[0] += r * ((_HALF_PI - 0.55) - q_ref[0])
         q_ref[1] += r * (0.95 - q_ref[1])
         q_ref[4] = _HALF_PI - q_ref[0] - q_ref[1]  # trunk upright
-        hip_x = b._point_xz(b._hip, q_ref)[0]
+        hip_x = fast.point(self._hip_id, q_ref)[0]
         target = np.array([hip_x + self.step, -self.depth])
         foot = self._foot0 + r * (target - self._foot0)
-        b._front_leg_ik(q_ref, float(foot[0]), float(foot[1]) + self.lift * math.sin(math.pi * r))
+        lift = self.lift * math.sin(math.pi * r)
+        fast.front_leg_ik(q_ref, float(foot[0]), float(foot[1]) + lift)  # clipped if out of reach
         return ControlOutput(self.torque(q, state.v, q_ref))
 
 

@@ -1,24 +1,23 @@
 """The biped's planar kinematics and dynamics (`Biped`), on the model of `wbc.sim.biped_model`.
 
-Besides the model (`build_model`, or the equivalent URDF from `to_urdf` /
-`load_urdf_model`), the module gives the robot's planar kinematics and dynamics
-through `Biped`: energies, CoM, hip and foot points with their 2x5 Jacobians and
-drifts ``Jdot qd``, the closed chain of double support (eq. (7)-(10): the front-leg
-IK and Gamma) and the inelastic impact map (eq. (5)-(6)). Planar vectors are (x, z)
-in the model frame, whose origin is the stance foot. The module-level functions of
-the same names use the default parameters (Table II); they share one Data, so they
-are not thread-safe.
+`Biped` gives energies, CoM, hip and foot points with their 2x5 Jacobians and drifts
+``Jdot qd``, the closed chain of double support (eq. (7)-(10): the front-leg IK and
+Gamma) and the inelastic impact map (eq. (5)-(6)). Planar vectors are (x, z) in the
+model frame, whose origin is the stance foot.
+
+Two entry points to the same computations: the `Biped` methods validate their inputs
+and return fresh arrays; ``Biped.fast`` (`BipedKernels`) skips both, for inner loops
+(the simulator's RK4 stages evaluate it several times per control period).
 
 The model's names (`BipedParams`, `build_model`, the joint conventions, the URDF) are
-re-exported here from `wbc.sim.biped_model`, and the leg relabelling from
-`wbc.sim.interface`.
+re-exported here from `wbc.sim.biped_model`; the leg relabelling is
+`wbc.sim.interface.relabel`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
@@ -44,7 +43,6 @@ from wbc.sim.biped_model import (
     trunk_angle,
     write_urdf,
 )
-from wbc.sim.interface import RELABEL_MATRIX, relabel, relabel_torque
 
 __all__ = [
     "AXIS",
@@ -55,31 +53,17 @@ __all__ = [
     "LWA",
     "NQ",
     "PLANE",
-    "RELABEL_MATRIX",
     "STANDING",
     "URDF_PATH",
     "XZ",
     "Biped",
+    "BipedKernels",
     "BipedParams",
     "PointForce",
     "build_model",
-    "com",
-    "com_drift",
-    "com_jacobian",
-    "default_biped",
     "from_segment_angles",
-    "hip",
-    "hip_drift",
-    "hip_jacobian",
-    "kinetic_energy",
     "load_urdf_model",
-    "potential_energy",
-    "relabel",
-    "relabel_torque",
     "segment_angles",
-    "swing_foot",
-    "swing_foot_drift",
-    "swing_foot_jacobian",
     "to_urdf",
     "trunk_angle",
     "write_urdf",
@@ -129,17 +113,194 @@ class PointForce:
         object.__setattr__(self, "offset", tuple(checks.array("offset", self.offset, (2,))))
 
 
+class BipedKernels:
+    """The unchecked entry points of the biped's dynamics, for inner loops (``Biped.fast``).
+
+    The same quantities as the `Biped` methods of the same names, for the simulator's
+    RK4 stages and scripted controllers, without their costs. The contract, which
+    nothing checks: q, v, tau are finite float64 arrays of shape (5,); frames are ids
+    (`Biped.frame_ids`); results may be views into `data`, valid until the next call;
+    `front_leg_ik` and `chain_velocity` (and so `closed_chain_dynamics`) write into
+    their q or v argument. Not thread-safe: they share `data` with the `Biped`.
+
+    Args:
+        params: the robot's segment parameters (leg lengths of the closed-form IK).
+        model, data: the `Biped`'s pinocchio model and Data.
+    """
+
+    def __init__(self, params: BipedParams, model: pin.Model, data: pin.Data):
+        self.params, self.model, self.data = params, model, data
+        self._zero = np.zeros(NQ)
+        self._sw = model.getFrameId("swing_foot")
+        self._jc = np.zeros((2, NQ))  # the foot Jacobian's x, z rows at the last chain_velocity
+        self._fext = pin.StdVec_Force()
+        self._fext.extend([pin.Force.Zero() for _ in range(model.njoints)])
+        # Gamma of eq. (10) in q order: rows q1, q2, q5 are the identity on qa = (q1, q2, q5)
+        self._gamma = np.zeros((NQ, 3))
+        self._gamma[0, 0] = self._gamma[1, 1] = self._gamma[4, 2] = 1.0
+
+    # ------------------------------------------------------------------ dynamics, eq. (2)
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic energy qd^T M qd / 2 [J]."""
+        return float(pin.computeKineticEnergy(self.model, self.data, q, v))
+
+    def fext_at(self, q: np.ndarray, resolved: list):
+        """Joint-local spatial forces of `resolved` loads (`Biped.resolve_loads`) at q,
+        or None if there are none.
+
+        pinocchio wants each force in its joint's local frame (LOCAL convention):
+        linear part R^T f, angular part p x R^T f about the joint origin.
+        """
+        if not resolved:
+            return None
+        pin.forwardKinematics(self.model, self.data, q)
+        fext = self._fext
+        for jid in range(len(fext)):  # clear loads of an earlier call, on other joints too
+            fext[jid] = pin.Force.Zero()
+        for jid, point, force in resolved:
+            f_local = self.data.oMi[jid].rotation.T @ force
+            fext[jid] = fext[jid] + pin.Force(f_local, np.cross(point, f_local))
+        return fext
+
+    def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, fext=None) -> np.ndarray:
+        """Single-support qdd of eq. (2) by ABA under `fext` (`fext_at`, None: no loads)."""
+        if fext is None:
+            return pin.aba(self.model, self.data, q, v, tau)
+        return pin.aba(self.model, self.data, q, v, tau, fext)
+
+    # ------------------------------------------------------------------ frame points
+    def point(self, fid: int, q: np.ndarray) -> np.ndarray:
+        """Position (x, z) [m] of frame `fid`'s origin relative to the stance foot (a copy)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, fid).translation[XZ].copy()
+
+    def point_jacobian(self, fid: int, q: np.ndarray) -> np.ndarray:
+        """(2, 5) Jacobian [m/rad] of frame `fid`'s origin, world (x, z) axes."""
+        return pin.computeFrameJacobian(self.model, self.data, q, fid, LWA)[XZ]
+
+    def drift(self, fid: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Jdot qd of frame `fid`'s origin [m/s^2]."""
+        pin.forwardKinematics(self.model, self.data, q, v, self._zero)
+        return pin.getFrameClassicalAcceleration(self.model, self.data, fid, LWA).linear[XZ]
+
+    # ------------------------------------------------------------------ impact, eq. (3)-(6)
+    def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """(qd^+, impulse on the swing foot, Delta E) of the impact eq. (5)-(6)."""
+        minv = pin.computeMinverse(self.model, self.data, q)
+        jc = self.point_jacobian(self._sw, q)
+        a = jc @ minv
+        u = jc @ v  # foot velocity before the impact
+        lam = -_solve2(a @ jc.T, u)
+        return v + a.T @ lam, lam, 0.5 * float(u @ lam)
+
+    # ------------------------------------------------------------------ double support
+    def front_leg_reach(self, q: np.ndarray, fx: float, fz: float):
+        """(cos q4 by the law of cosines, hip-to-foot dx, dz, q1 + q2) for a foot at (fx, fz)."""
+        p = self.params
+        ls, lt = p.shank_length, p.thigh_length
+        q1 = float(q[0])
+        a12 = q1 + float(q[1])
+        dx = fx - ls * math.cos(q1) - lt * math.cos(a12)
+        dz = fz - ls * math.sin(q1) - lt * math.sin(a12)
+        return (dx * dx + dz * dz - lt * lt - ls * ls) / (2.0 * lt * ls), dx, dz, a12
+
+    def front_leg_ik(self, q: np.ndarray, fx: float, fz: float) -> float:
+        """Set q[2], q[3] in place (`Biped.front_leg_ik`, the foot at (fx, fz) [m]);
+        return the unclipped cos(q4) (> 1: out of reach, the leg is then stretched)."""
+        ls, lt = self.params.shank_length, self.params.thigh_length
+        c, dx, dz, a12 = self.front_leg_reach(q, fx, fz)
+        q3 = float(q[2])
+        cc = min(1.0, max(-1.0, c))
+        q4 = -math.acos(cc)
+        phi3 = math.atan2(dz, dx) - math.atan2(ls * math.sin(q4), lt + ls * cc)
+        q[2] = q3 + (phi3 - a12 - q3 + math.pi) % (2.0 * math.pi) - math.pi
+        q[3] = q4
+        return c
+
+    def chain_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[float, ...]:
+        """Set v[2:4] by eq. (9) in place; return the foot Jacobian's entries.
+
+        Returns:
+            (a1, a2, a, b, c1, c2, c, d, det): J_c = [[a1, a2, a, b, 0], [c1, c2, c, d, 0]],
+            so J_34 = [[a, b], [c, d]] with determinant det (zero: front knee straight).
+        """
+        pin.computeJointJacobians(self.model, self.data, q)
+        jc = pin.getFrameJacobian(self.model, self.data, self._sw, LWA)
+        self._jc = jc[XZ]
+        (a1, a2, a, b, _), _, (c1, c2, c, d, _) = jc[:3].tolist()
+        det = a * d - b * c
+        if det == 0.0:  # front knee exactly straight (clipped IK): no solution, let NaN flag it
+            det = math.nan
+        v1, v2 = v[:2].tolist()
+        w1, w2 = a1 * v1 + a2 * v2, c1 * v1 + c2 * v2  # J_12 qd_12
+        # scalar 2x2 algebra: on arrays this small numpy's per-call overhead dominates
+        v[2] = (b * w2 - d * w1) / det
+        v[3] = (c * w1 - a * w2) / det
+        return a1, a2, a, b, c1, c2, c, d, det
+
+    def fill_gamma(
+        self, j34: tuple[float, ...], drift: np.ndarray
+    ) -> tuple[np.ndarray, float, float]:
+        """Gamma of eq. (10) from `chain_velocity`'s entries (a view, rows 3, 4 = -J_34^-1
+        J_12) and the two entries of Gammadot qda = -J_34^-1 Jdot_c qd (`drift`: Jdot_c qd)."""
+        a1, a2, a, b, c1, c2, c, d, det = j34
+        g = self._gamma
+        g[2, 0], g[2, 1] = (b * c1 - d * a1) / det, (b * c2 - d * a2) / det
+        g[3, 0], g[3, 1] = (c * a1 - a * c1) / det, (c * a2 - a * c2) / det
+        dx, dz = drift.tolist()
+        return g, (b * dz - d * dx) / det, (c * dx - a * dz) / det
+
+    def closed_chain_dynamics(self, q, v, tau, method, fext=None):
+        """(qdd, lambda) of `Biped.closed_chain_dynamics` under `fext` (`fext_at`).
+
+        v[2:4] is overwritten by eq. (9). "kkt": lambda is a view into data.
+        """
+        model, data = self.model, self.data
+        j34 = self.chain_velocity(q, v)
+        if method == "kkt":
+            # [[M, J_c^T], [J_c, 0]] [qdd; -lambda] = [tau - h; -Jdot_c qd], solved by
+            # pinocchio (Cholesky of M and of J_c M^-1 J_c^T) from data.M and data.nle
+            pin.crba(model, data, q)
+            h = pin.nonLinearEffects(model, data, q, v)
+            if fext is not None:  # rnea(q, v, 0, fext) = h - sum J^T f: fold the loads into tau
+                tau = tau + h - pin.rnea(model, data, q, v, self._zero, fext)
+            qdd = pin.forwardDynamics(model, data, tau, self._jc, self.drift(self._sw, q, v))
+            return qdd, data.lambda_c
+        # "gamma", eq. (11): Gamma^T (M (Gamma qdda + Gammadot qda) + h - tau) = 0
+        m = pin.crba(model, data, q)
+        if fext is None:
+            h = pin.nonLinearEffects(model, data, q, v)
+        else:  # rnea(q, v, 0, fext) = h - sum J^T f
+            h = pin.rnea(model, data, q, v, self._zero, fext)
+        drift = self.drift(self._sw, q, v)
+        gamma, g3, g4 = self.fill_gamma(j34, drift)
+        gt = gamma.T
+        rhs = gt @ (tau - h - m[:, 2] * g3 - m[:, 3] * g4)
+        qdd = gamma @ _solve_spd(gt @ m @ gamma, rhs)
+        qdd[2] += g3
+        qdd[3] += g4
+        # rows 3, 4 of M qdd + h = tau + J_c^T lambda give J_34^T lambda = e
+        e3, e4 = (m[2:4] @ qdd + h[2:4] - tau[2:4]).tolist()
+        _, _, a, b, _, _, c, d, det = j34
+        return qdd, np.array(((d * e3 - c * e4) / det, (a * e4 - b * e3) / det))
+
+
 class Biped:
     """The biped's pinocchio model with one reusable Data and its planar quantities.
 
-    Public methods validate their inputs and return fresh arrays; the underscored
-    ones skip both for the simulator's inner loop (their results may be views into
-    `data`, valid until the next call). Not thread-safe: all methods share `data`.
+    Its methods validate their inputs and return fresh arrays. The same quantities
+    without checks or copies, for inner loops, are `fast` (`BipedKernels`, on the same
+    model and Data). Not thread-safe: all methods share `data`.
 
     Args:
         params: segment parameters; Table II by default.
         model: a model of the same robot to use instead of `build_model(params)`,
             e.g. `load_urdf_model()`; it must have 5 joints and the frames `FRAMES`.
+
+    Attributes:
+        frame_ids: index of each frame of `FRAMES` (the ids `fast` takes).
+        mass: total mass [kg]; g: gravity magnitude [m/s^2].
+        fast: the unchecked entry points (`BipedKernels`).
     """
 
     def __init__(self, params: BipedParams | None = None, model: pin.Model | None = None):
@@ -157,14 +318,9 @@ class Biped:
         self.frame_ids = {name: self.frame_id(name) for name in FRAMES}
         self.mass = float(sum(inertia.mass for inertia in self.model.inertias))
         self.g = float(-self.model.gravity.linear[2])
+        self.fast = BipedKernels(self.params, self.model, self.data)
         self._zero = np.zeros(NQ)
         self._sw = self.frame_ids["swing_foot"]
-        self._hip = self.frame_ids["hip"]
-        self._fext = pin.StdVec_Force()
-        self._fext.extend([pin.Force.Zero() for _ in range(self.model.njoints)])
-        # Gamma of eq. (10) in q order: rows q1, q2, q5 are the identity on qa = (q1, q2, q5)
-        self._gamma = np.zeros((NQ, 3))
-        self._gamma[0, 0] = self._gamma[1, 1] = self._gamma[4, 2] = 1.0
 
     # ------------------------------------------------------------------ helpers
     def frame_id(self, name: str) -> int:
@@ -198,10 +354,7 @@ class Biped:
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Kinetic energy qd^T M qd / 2 [J]."""
-        return self._kinetic(self._q(q), self._v(v))
-
-    def _kinetic(self, q: np.ndarray, v: np.ndarray) -> float:
-        return float(pin.computeKineticEnergy(self.model, self.data, q, v))
+        return self.fast.kinetic_energy(self._q(q), self._v(v))
 
     def potential_energy(self, q: np.ndarray) -> float:
         """Gravitational energy m g z_G [J], relative to the stance foot's ground z = 0."""
@@ -221,7 +374,7 @@ class Biped:
         """
         q, v = self._q(q), self._v(v)
         tau = checks.array("tau", tau, (NQ,))
-        return self._aba(q, v, tau, self._fext_at(q, self.resolve_loads(loads)))
+        return self.fast.aba(q, v, tau, self.fast.fext_at(q, self.resolve_loads(loads)))
 
     def resolve_loads(self, loads: tuple[PointForce, ...]) -> list:
         """Turn `PointForce`s into (joint id, point in joint frame (3,), force (3,)) triples."""
@@ -233,28 +386,6 @@ class Biped:
             point = frame.placement.act(np.array([load.offset[0], 0.0, load.offset[1]]))
             out.append((frame.parentJoint, point, np.array([load.force[0], 0.0, load.force[1]])))
         return out
-
-    def _fext_at(self, q: np.ndarray, resolved: list):
-        """Joint-local spatial forces of `resolved` loads at q, or None if there are none.
-
-        pinocchio wants each force in its joint's local frame (LOCAL convention):
-        linear part R^T f, angular part p x R^T f about the joint origin.
-        """
-        if not resolved:
-            return None
-        pin.forwardKinematics(self.model, self.data, q)
-        fext = self._fext
-        for jid in range(len(fext)):  # clear loads of an earlier call, on other joints too
-            fext[jid] = pin.Force.Zero()
-        for jid, point, force in resolved:
-            f_local = self.data.oMi[jid].rotation.T @ force
-            fext[jid] = fext[jid] + pin.Force(f_local, np.cross(point, f_local))
-        return fext
-
-    def _aba(self, q, v, tau, fext=None) -> np.ndarray:
-        if fext is None:
-            return pin.aba(self.model, self.data, q, v, tau)
-        return pin.aba(self.model, self.data, q, v, tau, fext)
 
     # ------------------------------------------------------------------ CoM
     def com(self, q: np.ndarray) -> np.ndarray:
@@ -278,11 +409,7 @@ class Biped:
     # ------------------------------------------------------------------ frame points
     def point(self, frame: str, q: np.ndarray) -> np.ndarray:
         """Position (x, z) [m] of a frame's origin relative to the stance foot."""
-        return self._point_xz(self.frame_id(frame), self._q(q))
-
-    def _point_xz(self, fid: int, q: np.ndarray) -> np.ndarray:
-        pin.forwardKinematics(self.model, self.data, q)
-        return pin.updateFramePlacement(self.model, self.data, fid).translation[XZ].copy()
+        return self.fast.point(self.frame_id(frame), self._q(q))
 
     def point_velocity(self, frame: str, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Velocity (x, z) [m/s] of a frame's origin."""
@@ -292,19 +419,12 @@ class Biped:
 
     def point_jacobian(self, frame: str, q: np.ndarray) -> np.ndarray:
         """(2, 5) Jacobian [m/rad] of a frame's origin, world (x, z) axes."""
-        return self._point_jacobian(self.frame_id(frame), self._q(q)).copy()
-
-    def _point_jacobian(self, fid: int, q: np.ndarray) -> np.ndarray:
-        return pin.computeFrameJacobian(self.model, self.data, q, fid, LWA)[XZ]
+        return self.fast.point_jacobian(self.frame_id(frame), self._q(q)).copy()
 
     def point_drift(self, frame: str, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Jdot qd of a frame's origin: its classical acceleration at qdd = 0 [m/s^2]."""
         fid, q, v = self.frame_id(frame), self._q(q), self._v(v)
-        return self._drift(fid, q, v).copy()
-
-    def _drift(self, fid: int, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        pin.forwardKinematics(self.model, self.data, q, v, self._zero)
-        return pin.getFrameClassicalAcceleration(self.model, self.data, fid, LWA).linear[XZ]
+        return self.fast.drift(fid, q, v).copy()
 
     def hip(self, q: np.ndarray) -> np.ndarray:
         """Hip position (x, z) [m] relative to the stance foot."""
@@ -341,15 +461,7 @@ class Biped:
             (qd^+ [rad/s], impulse lambda on the foot, world (x, z) [N s],
             Delta E of eq. (6) [J], <= 0).
         """
-        return self._impact(self._q(q), self._v(v))
-
-    def _impact(self, q, v):
-        minv = pin.computeMinverse(self.model, self.data, q)
-        jc = self._point_jacobian(self._sw, q)
-        a = jc @ minv
-        u = jc @ v  # foot velocity before the impact
-        lam = -_solve2(a @ jc.T, u)
-        return v + a.T @ lam, lam, 0.5 * float(u @ lam)
+        return self.fast.impact(self._q(q), self._v(v))
 
     # ------------------------------------------------------------------ double support
     def front_leg_ik(self, q: np.ndarray, foot: np.ndarray) -> np.ndarray:
@@ -370,7 +482,7 @@ class Biped:
         """
         q = self._q(q).copy()
         foot = checks.array("foot", foot, (2,))
-        c = self._front_leg_ik(q, float(foot[0]), float(foot[1]))
+        c = self.fast.front_leg_ik(q, float(foot[0]), float(foot[1]))
         if not -1.0 <= c <= 1.0:
             p = self.params
             raise IKError(
@@ -379,28 +491,6 @@ class Biped:
                 f"{p.thigh_length:g} + {p.shank_length:g} m"
             )
         return q
-
-    def _front_leg_reach(self, q: np.ndarray, fx: float, fz: float):
-        """(cos q4 by the law of cosines, hip-to-foot dx, dz, q1 + q2) for a foot at (fx, fz)."""
-        p = self.params
-        ls, lt = p.shank_length, p.thigh_length
-        q1 = float(q[0])
-        a12 = q1 + float(q[1])
-        dx = fx - ls * math.cos(q1) - lt * math.cos(a12)
-        dz = fz - ls * math.sin(q1) - lt * math.sin(a12)
-        return (dx * dx + dz * dz - lt * lt - ls * ls) / (2.0 * lt * ls), dx, dz, a12
-
-    def _front_leg_ik(self, q: np.ndarray, fx: float, fz: float) -> float:
-        """Set q[2], q[3] in place; return the unclipped cos(q4) (> 1: out of reach)."""
-        ls, lt = self.params.shank_length, self.params.thigh_length
-        c, dx, dz, a12 = self._front_leg_reach(q, fx, fz)
-        q3 = float(q[2])
-        cc = min(1.0, max(-1.0, c))
-        q4 = -math.acos(cc)
-        phi3 = math.atan2(dz, dx) - math.atan2(ls * math.sin(q4), lt + ls * cc)
-        q[2] = q3 + (phi3 - a12 - q3 + math.pi) % (2.0 * math.pi) - math.pi
-        q[3] = q4
-        return c
 
     def closed_chain(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Gamma(q) of eq. (10) and the Gamma-dot term for the swing foot held fixed.
@@ -416,41 +506,13 @@ class Biped:
         Returns:
             (Gamma (5, 3), Gammadot qda (5,) [rad/s^2]).
         """
+        fast = self.fast
         q, v = self._q(q), self._v(v).copy()
-        j34 = self._chain_velocity(q, v)
+        j34 = fast.chain_velocity(q, v)
+        gamma, g3, g4 = fast.fill_gamma(j34, fast.drift(self._sw, q, v))
         gd = np.zeros(NQ)
-        gd[2:4] = self._fill_gamma(j34, self._drift(self._sw, q, v))
-        return self._gamma.copy(), gd
-
-    def _chain_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[float, ...]:
-        """Set v[2:4] by eq. (9) in place; return the foot Jacobian's entries.
-
-        Returns:
-            (a1, a2, a, b, c1, c2, c, d, det): J_c = [[a1, a2, a, b, 0], [c1, c2, c, d, 0]],
-            so J_34 = [[a, b], [c, d]] with determinant det (zero: front knee straight).
-        """
-        pin.computeJointJacobians(self.model, self.data, q)
-        jc = pin.getFrameJacobian(self.model, self.data, self._sw, LWA)
-        self._jc = jc[XZ]
-        (a1, a2, a, b, _), _, (c1, c2, c, d, _) = jc[:3].tolist()
-        det = a * d - b * c
-        if det == 0.0:  # front knee exactly straight (clipped IK): no solution, let NaN flag it
-            det = math.nan
-        v1, v2 = v[:2].tolist()
-        w1, w2 = a1 * v1 + a2 * v2, c1 * v1 + c2 * v2  # J_12 qd_12
-        # scalar 2x2 algebra: numpy costs ~1 us per call on arrays this small
-        v[2] = (b * w2 - d * w1) / det
-        v[3] = (c * w1 - a * w2) / det
-        return a1, a2, a, b, c1, c2, c, d, det
-
-    def _fill_gamma(self, j34: tuple[float, ...], drift: np.ndarray) -> tuple[float, float]:
-        """Write -J_34^-1 J_12 into Gamma (eq. (10)); return Gammadot qda = -J_34^-1 Jdot_c qd."""
-        a1, a2, a, b, c1, c2, c, d, det = j34
-        g = self._gamma
-        g[2, 0], g[2, 1] = (b * c1 - d * a1) / det, (b * c2 - d * a2) / det
-        g[3, 0], g[3, 1] = (c * a1 - a * c1) / det, (c * a2 - a * c2) / det
-        dx, dz = drift.tolist()
-        return (b * dz - d * dx) / det, (c * dx - a * dz) / det
+        gd[2:4] = g3, g4
+        return gamma.copy(), gd
 
     def closed_chain_dynamics(
         self,
@@ -477,47 +539,16 @@ class Biped:
         tau = checks.array("tau", tau, (NQ,))
         if method not in DS_METHODS:
             raise UnknownNameError("double-support method", method, DS_METHODS)
-        jc = self._point_jacobian(self._sw, q)
+        fast = self.fast
+        jc = fast.point_jacobian(self._sw, q)
         if np.abs(jc @ v).max() > 1e-8 * max(1.0, np.abs(v).max()):
             raise InvalidParameterError(
                 f"v must satisfy J_c v = 0 (eq. (7)); the swing foot moves at {(jc @ v).tolist()}"
             )
-        qdd, lam = self._closed_chain_dynamics(
-            q, v.copy(), tau, method, self._fext_at(q, self.resolve_loads(loads))
+        qdd, lam = fast.closed_chain_dynamics(
+            q, v.copy(), tau, method, fast.fext_at(q, self.resolve_loads(loads))
         )
         return qdd.copy(), lam.copy()
-
-    def _closed_chain_dynamics(self, q, v, tau, method, fext=None):
-        """(qdd, lambda); v[2:4] is overwritten by eq. (9). "kkt": lambda is a view into data."""
-        model, data = self.model, self.data
-        j34 = self._chain_velocity(q, v)
-        if method == "kkt":
-            # [[M, J_c^T], [J_c, 0]] [qdd; -lambda] = [tau - h; -Jdot_c qd], solved by
-            # pinocchio (Cholesky of M and of J_c M^-1 J_c^T) from data.M and data.nle
-            pin.crba(model, data, q)
-            h = pin.nonLinearEffects(model, data, q, v)
-            if fext is not None:  # rnea(q, v, 0, fext) = h - sum J^T f: fold the loads into tau
-                tau = tau + h - pin.rnea(model, data, q, v, self._zero, fext)
-            qdd = pin.forwardDynamics(model, data, tau, self._jc, self._drift(self._sw, q, v))
-            return qdd, data.lambda_c
-        # "gamma", eq. (11): Gamma^T (M (Gamma qdda + Gammadot qda) + h - tau) = 0
-        m = pin.crba(model, data, q)
-        if fext is None:
-            h = pin.nonLinearEffects(model, data, q, v)
-        else:  # rnea(q, v, 0, fext) = h - sum J^T f
-            h = pin.rnea(model, data, q, v, self._zero, fext)
-        drift = self._drift(self._sw, q, v)
-        g3, g4 = self._fill_gamma(j34, drift)
-        gamma = self._gamma
-        gt = gamma.T
-        rhs = gt @ (tau - h - m[:, 2] * g3 - m[:, 3] * g4)
-        qdd = gamma @ _solve_spd(gt @ m @ gamma, rhs)
-        qdd[2] += g3
-        qdd[3] += g4
-        # rows 3, 4 of M qdd + h = tau + J_c^T lambda give J_34^T lambda = e
-        e3, e4 = (m[2:4] @ qdd + h[2:4] - tau[2:4]).tolist()
-        _, _, a, b, _, _, c, d, det = j34
-        return qdd, np.array(((d * e3 - c * e4) / det, (a * e4 - b * e3) / det))
 
 
 #: formulations of the double-support dynamics (`Biped.closed_chain_dynamics`)
@@ -532,70 +563,6 @@ def _solve2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # LAPACK directly: np.linalg.solve costs ~7 us of overhead on a 3x3 system
+    # LAPACK directly: np.linalg.solve's per-call overhead dominates on a 3x3 system
     _, x, info = dposv(a, b)
     return x if info == 0 else np.full_like(b, np.nan)
-
-
-# ------------------------------------------------------------- default-parameter functions
-
-
-@lru_cache(maxsize=1)
-def default_biped() -> Biped:
-    """The shared `Biped` with Table II parameters used by the module-level functions."""
-    return Biped()
-
-
-def kinetic_energy(q: np.ndarray, v: np.ndarray) -> float:
-    """Kinetic energy [J] (Table II robot)."""
-    return default_biped().kinetic_energy(q, v)
-
-
-def potential_energy(q: np.ndarray) -> float:
-    """Potential energy m g z_G [J] relative to the ground z = 0 (Table II robot)."""
-    return default_biped().potential_energy(q)
-
-
-def com(q: np.ndarray) -> np.ndarray:
-    """CoM (x, z) [m] relative to the stance foot (Table II robot)."""
-    return default_biped().com(q)
-
-
-def com_jacobian(q: np.ndarray) -> np.ndarray:
-    """(2, 5) CoM Jacobian (Table II robot)."""
-    return default_biped().com_jacobian(q)
-
-
-def com_drift(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """CoM Jdot qd [m/s^2] (Table II robot)."""
-    return default_biped().com_drift(q, v)
-
-
-def hip(q: np.ndarray) -> np.ndarray:
-    """Hip (x, z) [m] relative to the stance foot (Table II robot)."""
-    return default_biped().hip(q)
-
-
-def hip_jacobian(q: np.ndarray) -> np.ndarray:
-    """(2, 5) hip Jacobian (Table II robot)."""
-    return default_biped().hip_jacobian(q)
-
-
-def hip_drift(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Hip Jdot qd [m/s^2] (Table II robot)."""
-    return default_biped().hip_drift(q, v)
-
-
-def swing_foot(q: np.ndarray) -> np.ndarray:
-    """Swing foot (x, z) [m] relative to the stance foot (Table II robot)."""
-    return default_biped().swing_foot(q)
-
-
-def swing_foot_jacobian(q: np.ndarray) -> np.ndarray:
-    """(2, 5) swing-foot Jacobian (Table II robot)."""
-    return default_biped().swing_foot_jacobian(q)
-
-
-def swing_foot_drift(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Swing-foot Jdot qd [m/s^2] (Table II robot)."""
-    return default_biped().swing_foot_drift(q, v)

@@ -1,6 +1,6 @@
 """The paper's 5-link planar biped (Table II, Fig. 4): parameters, model, URDF.
 
-Conventions (DESIGN.md sec. 5), the one place they are defined:
+Conventions, the one place they are defined (the rest of the project follows them):
 
 * The sagittal plane is pinocchio's x-z plane: x forward, z up. Every joint turns
   about the axis (0, -1, 0), i.e. out of the page, so a positive angle turns +x

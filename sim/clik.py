@@ -23,7 +23,8 @@ import numpy as np
 
 from wbc import checks
 from wbc.exceptions import IKError, InvalidParameterError
-from wbc.sim.biped import NQ, Biped, default_biped, from_segment_angles, trunk_angle
+from wbc.sim.biped import Biped
+from wbc.sim.biped_model import NQ, from_segment_angles, trunk_angle
 
 __all__ = ["DEFAULT_GUESS", "initial_state", "solve_configuration", "solve_velocity"]
 
@@ -45,7 +46,7 @@ def _tasks(b: Biped, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _biped(biped: Biped | None) -> Biped:
     if biped is None:
-        return default_biped()
+        return Biped()
     if not isinstance(biped, Biped):
         raise InvalidParameterError(
             f"biped must be a wbc.sim.biped.Biped (e.g. Biped(params)), got {type(biped).__name__}"
@@ -187,5 +188,6 @@ def initial_state(
     Returns:
         (q [rad], v [rad/s]).
     """
-    q = solve_configuration(com, swing_offset, trunk, q_guess=q_guess, biped=biped)
-    return q, solve_velocity(q, com_velocity, trunk_rate, swing_velocity, biped=biped)
+    b = _biped(biped)  # one model for both solves
+    q = solve_configuration(com, swing_offset, trunk, q_guess=q_guess, biped=b)
+    return q, solve_velocity(q, com_velocity, trunk_rate, swing_velocity, biped=b)

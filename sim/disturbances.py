@@ -10,9 +10,10 @@ wrapped `WalkingController` still exposes ``gait``, ``log``, ...).
 * `ControlDelay`: the plant receives, at period n, the output the controller computed
   at period ``n - k`` (the first output is held over the first k periods). A torque
   vector acts on physical actuators: one computed before a take-off (the plant then
-  relabels its coordinates, `wbc.sim.biped.relabel`) and applied after it is mapped
-  into the new coordinates by `relabel_torque`, as the plant does with the torque held
-  through a forced take-off.
+  relabels its coordinates, `wbc.sim.interface.relabel`) and applied after it is
+  mapped into the new coordinates by `relabel_torque`, as the plant does with the
+  torque held through a forced take-off. Which labelling an output was computed in
+  is read from the measured `SimState.stance_leg`, which the plant keeps.
 """
 
 from __future__ import annotations
@@ -25,8 +26,7 @@ import numpy as np
 
 from wbc import checks
 from wbc.exceptions import InvalidParameterError
-from wbc.sim.biped import relabel_torque
-from wbc.sim.hybrid import ControlOutput, Mode, SimState
+from wbc.sim.interface import ControlOutput, Mode, SimState, other_leg, relabel_torque
 from wbc.sim.loop import Controller
 
 __all__ = ["ControlDelay", "ControllerWrapper", "SensorNoise"]
@@ -120,17 +120,17 @@ class ControlDelay(ControllerWrapper):
         self._queue: deque = deque()
 
     def __call__(self, t: float, state: SimState) -> np.ndarray | ControlOutput:
-        # Labellings so far, up to a constant: a touchdown adds a step and enters double
-        # support, a take-off leaves it, a re-contact returns to it without a step;
-        # take-offs and re-contacts relabel the coordinates (each way by relabel_torque).
-        double = state.mode is Mode.DOUBLE
-        labelling = state.step - int(double)
+        # An output is in the coordinates of its stance leg: the measured one, or the
+        # other leg for a requested take-off (the plant relabels before applying it).
         out = self.inner(t, state)
-        requests = isinstance(out, ControlOutput) and out.request_takeoff and double
-        self._queue.append((labelling + int(requests), out))
+        requests = isinstance(out, ControlOutput) and out.request_takeoff
+        leg = state.stance_leg
+        if requests and state.mode is Mode.DOUBLE:
+            leg = other_leg(leg)
+        self._queue.append((leg, out))
         if len(self._queue) > self.periods + 1:
             self._queue.popleft()
-        labels, out = self._queue[0]
-        if (labelling - labels) % 2 == 0:  # relabelling twice restores the coordinates
+        leg, out = self._queue[0]
+        if leg == state.stance_leg:  # the same labelling (relabelling twice restores it)
             return out
         return ControlOutput(relabel_torque(out.tau if isinstance(out, ControlOutput) else out))

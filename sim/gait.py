@@ -19,8 +19,10 @@ from itertools import pairwise
 
 import numpy as np
 
-from wbc.sim.hybrid import EventKind, Mode, SimLog
-from wbc.sim.slip import SlipParams, slip_energy
+from wbc.sim.hybrid_types import EventKind
+from wbc.sim.interface import Mode
+from wbc.sim.sim_log import SimLog
+from wbc.sim.slip_model import SlipParams, slip_energy
 
 
 @dataclass(frozen=True)

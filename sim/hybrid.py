@@ -1,7 +1,10 @@
 """Hybrid multibody simulation of the 5-link biped (Sec. II-B): modes, flows, guards, resets.
 
-The model is fixed-base at the stance foot (`wbc.sim.biped`); the discrete state
-holds the stance foot's world position, so world = stance foot + model frame. Modes:
+The model is fixed-base at the stance foot (`wbc.sim.biped_model`); the discrete state
+holds the stance foot's world position, so world = stance foot + model frame, and the
+physical leg that is the stance leg (`SimState.stance_leg`, flipped at every
+`relabel`). The controller reads a `SimState` and returns torques or a
+`ControlOutput` (`wbc.sim.interface`). Modes:
 
 ================  ==========================  =========================================
 mode              flow                        guard -> reset
@@ -35,10 +38,9 @@ Time. Torques are held (zero-order hold) over each control period; each period i
 evaluated at every step end; a sign change is located by Brent's method on the step
 fraction, re-integrating from the step start (`event_time_tol`, 1e-10 s by default).
 Guards that jump at a sample (a new torque) or a window edge (a new force) are
-checked there, as instantaneous transitions. RK4 at 0.1 ms (``substeps=1``) was
-measured on an unforced, chaotic single-support swing: energy drift 6.5e-9 J over
-1 s, 4.2e-10 J with half the step (fourth order), touchdown time 4e-12 s from a
-DOP853 reference.
+checked there, as instantaneous transitions. Fixed-step RK4 at the control period
+(``substeps=1``) is fourth order and accurate enough for the study (energy drift
+and touchdown times against a DOP853 reference: ``docs/simulator.md``).
 
 Impact. Eq. (5) zeroes both velocity components of the landing foot, as the paper
 does; the impulse may have a pulling normal component (a grazing landing), which is
@@ -50,12 +52,15 @@ fixed front foot and its rates by eq. (9). The closed chain therefore holds to
 round-off (no Baumgarte term, no drift) and the independent coordinates follow the
 reduced dynamics exactly.
 
-Contact forces, at every control sample: the front foot's lambda from the
-closed-chain dynamics, and the stance (base) foot's reaction from the momentum
-balance, f_stance = m a_G - m g0 - lambda - sum(f_ext). Pulling (f_z < 0) or leaving
-the friction cone (|f_x| > mu f_z) is recorded as an episode event (start, end,
-peak); it ends the run only with `strict_unilateral` / `strict_friction`, since the
-paper's model holds the feet bilaterally.
+Contact forces, at every control sample (`wbc.sim.contacts`): the front foot's
+lambda from the closed-chain dynamics, and the stance (base) foot's reaction from the
+momentum balance, f_stance = m a_G - m g0 - lambda - sum(f_ext). Pulling (f_z < 0) or
+leaving the friction cone (|f_x| > mu f_z) is recorded as an episode event (start,
+end, peak); it ends the run only with `strict_unilateral` / `strict_friction`, since
+the paper's model holds the feet bilaterally.
+
+Re-exported here: the plant's types (`wbc.sim.hybrid_types`), its log
+(`wbc.sim.sim_log`) and the controller interface (`wbc.sim.interface`).
 """
 
 from __future__ import annotations
@@ -69,32 +74,33 @@ import pinocchio as pin
 from scipy.optimize import brentq
 
 from wbc import checks
-from wbc.exceptions import InvalidParameterError, ShapeError, SimulationError
+from wbc.exceptions import InvalidParameterError, SimulationError
 from wbc.sim.biped import NQ, XZ, Biped
+from wbc.sim.contacts import (
+    ViolationEpisodes,
+    contact_forces,
+    initial_front_foot,
+    land_swing_foot,
+)
 from wbc.sim.hybrid_types import (
     Event,
     EventKind,
     ExternalForce,
+    ForceSchedule,
     Outcome,
     SimConfig,
     Terrain,
 )
-from wbc.sim.interface import ControlOutput, Mode, SimState, relabel, relabel_torque
-from wbc.sim.sim_log import (
-    _C_COM,
-    _C_COM_VEL,
-    _C_F_FRONT,
-    _C_F_STANCE,
-    _C_KINETIC,
-    _C_MODE,
-    _C_POTENTIAL,
-    _C_Q,
-    _C_STANCE,
-    _C_STEP,
-    _C_TAU,
-    _C_V,
-    SimLog,
+from wbc.sim.interface import (
+    ControlOutput,
+    Mode,
+    SimState,
+    other_leg,
+    parse_output,
+    relabel,
+    relabel_torque,
 )
+from wbc.sim.sim_log import SimLog
 
 __all__ = [
     "ControlOutput",
@@ -141,14 +147,6 @@ _TERMINAL = {
 }
 
 
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
-
-
 class HybridSimulator:
     """Hybrid simulation of the biped under a zero-order-hold torque controller.
 
@@ -187,6 +185,7 @@ class HybridSimulator:
         self._stages = np.empty((4, 2 * NQ))  # RK4 slopes, reused
         self._qdd_at: tuple = (None, None)  # (state, its qdd under the held tau)
         self._model, self._data = self.biped.model, self.biped.data
+        self._fast, self._sw = self.biped.fast, self.biped.frame_ids["swing_foot"]
         self._mg = self.biped.mass * self.biped.g
         self._outcome: Outcome | None = None
         self._log = SimLog(max_rows=c.max_rows)
@@ -199,19 +198,16 @@ class HybridSimulator:
 
         The forces active at the next control sample take effect from that sample.
         """
-        forces = tuple(forces)
-        for f in forces:
-            if not isinstance(f, ExternalForce):
-                raise InvalidParameterError(f"forces must be ExternalForce objects, got {f!r}")
-        self._resolved = [self.biped.resolve_loads((f.load,))[0] for f in forces]
-        self.forces = forces
-        self._edges = sorted({e for f in forces for e in (float(f.t_start), f.t_end)})
-        self._active: list = []  # resolved loads on now, set by `_set_loads`
-        self._fsum = np.zeros(2)  # their sum, world (x, z) [N]
+        self._loads = ForceSchedule(forces, self.biped)
+
+    @property
+    def forces(self) -> tuple[ExternalForce, ...]:
+        """The external forces (`set_forces`)."""
+        return self._loads.forces
 
     @property
     def state(self) -> SimState:
-        """The current state (read-only arrays)."""
+        """The measured state a controller reads (`wbc.sim.interface`; read-only arrays)."""
         if not self._started:
             raise SimulationError("no state yet: call reset(state0) first")
         if self._state is None:
@@ -228,8 +224,20 @@ class HybridSimulator:
                 self._f_stance,
                 self._f_front,
                 self._armed,
+                self._leg,
             )
         return self._state
+
+    @property
+    def tau(self) -> np.ndarray:
+        """The torque (5,) [N m] held now, in the current coordinates (read-only copy).
+
+        After a take-off forced within a period it is the controller's torque mapped by
+        `relabel_torque`.
+        """
+        if not self._started:
+            raise SimulationError("no torque yet: call reset(state0) first")
+        return _ro(self._tau)
 
     @property
     def log(self) -> SimLog:
@@ -251,17 +259,8 @@ class HybridSimulator:
         if not isinstance(state0, SimState):
             raise InvalidParameterError(f"state0 must be a SimState, got {type(state0).__name__}")
         c, tol = self.config, self.config.ground_tolerance
-        q = checks.array("state0.q", state0.q, (NQ,)).copy()
-        v = checks.array("state0.v", state0.v, (NQ,)).copy()
-        stance = checks.array("state0.stance_foot", state0.stance_foot, (2,)).copy()
-        try:
-            mode = Mode(state0.mode)
-        except ValueError:
-            raise InvalidParameterError(
-                f"state0.mode must be a Mode, got {state0.mode!r}"
-            ) from None
-        if not isinstance(state0.step, int) or state0.step < 0:
-            raise InvalidParameterError(f"state0.step must be an int >= 0, got {state0.step!r}")
+        s0 = state0.checked("state0")
+        q, v, stance, mode = s0.q, s0.v, s0.stance_foot, s0.mode
         ground = self.terrain.height(stance[0])
         if abs(stance[1] - ground) > tol:
             raise SimulationError(
@@ -279,12 +278,14 @@ class HybridSimulator:
         if mode is Mode.DOUBLE:
             self._enter_double(state0.front_foot)
         self._t0 = self._t = checks.finite("state0.t", state0.t)
-        self._k, self._step = 0, state0.step
+        self._k, self._step, self._leg = 0, s0.step, s0.stance_leg
         self._tau = np.zeros(NQ)
         self._f_stance = self._f_front = _ZERO2
-        self._active, self._fsum, self._qdd_at = [], np.zeros(2), (None, None)
-        self._set_loads(self._t)
-        self._outcome, self._state, self._episodes = None, None, {}
+        self._qdd_at = (None, None)
+        self._loads.clear()
+        self._loads.switch(self._t)
+        self._outcome, self._state = None, None
+        self._episodes = ViolationEpisodes(self._event)
         self._log = SimLog(max_rows=c.max_rows)
         self._every = c.record_every
         self._log.meta = {
@@ -314,7 +315,7 @@ class HybridSimulator:
             raise SimulationError("call reset(state0) before step()")
         if self._outcome is not None:
             raise SimulationError(f"the run has ended ({self._outcome.name}); call reset()")
-        tau, request = self._parse(u)
+        tau, request = parse_output(u)
         first = len(self._log.events)
         if not math.isfinite(float(tau @ tau)):
             self._end(Outcome.DIVERGED, source="controller", tau=tau.tolist())
@@ -323,7 +324,7 @@ class HybridSimulator:
         self._state = None
         if request and self._mode is Mode.DOUBLE:
             self._takeoff("requested")
-        self._set_loads(self._t)
+        self._loads.switch(self._t)
         self._settle()
         if self._outcome is None:
             self._record_sample(self._every != 0 and self._k % self._every == 0)
@@ -352,44 +353,12 @@ class HybridSimulator:
         return self._log
 
     # ------------------------------------------------------------------ discrete dynamics
-    def _parse(self, u: Any) -> tuple[np.ndarray, bool]:
-        request = False
-        if isinstance(u, ControlOutput):
-            u, request = u.tau, bool(u.request_takeoff)
-        try:
-            tau = np.array(u, dtype=float)
-        except (TypeError, ValueError):
-            raise ShapeError(f"tau must be a numeric array of shape ({NQ},), got {u!r}") from None
-        if tau.shape != (NQ,):
-            raise ShapeError(f"tau must have shape ({NQ},), got {tau.shape}")
-        return tau, request
-
-    def _enter_double(self, front_world: Any) -> None:
-        """Initial double support: fix the front foot (given, or where the swing foot is),
-        check that it is on the ground and still, and close the chain exactly."""
-        b, tol = self.biped, self.config.ground_tolerance
-        here = self._stance + b._point_xz(b._sw, self._q)
-        if front_world is None:
-            front = here
-        else:
-            front = checks.array("state0.front_foot", front_world, (2,)).copy()
-            if np.abs(front - here).max() > tol:
-                raise SimulationError(
-                    f"front foot {front.tolist()} differs from the swing foot {here.tolist()}"
-                )
-        ground = self.terrain.height(front[0])
-        if abs(front[1] - ground) > tol:
-            raise SimulationError(
-                f"front foot {front.tolist()} is not on the ground (z = {ground:g} there)"
-            )
-        front[1] = ground
-        self._set_front(front)
-        foot_v = b._point_jacobian(b._sw, self._q) @ self._v
-        if np.abs(foot_v).max() > tol:
-            raise SimulationError(
-                f"double support needs a still front foot (eq. (7)); it moves at "
-                f"{foot_v.tolist()} m/s"
-            )
+    def _enter_double(self, front: Any) -> None:
+        """Initial double support: fix the front foot (`initial_front_foot`) and close
+        the chain exactly."""
+        c = self.config
+        args = (self._q, self._v, self._stance, front, self.terrain, c.ground_tolerance)
+        self._set_front(initial_front_foot(self.biped, *args))
         self._complete(self._q, self._v)
 
     def _set_front(self, front: np.ndarray) -> None:
@@ -399,13 +368,14 @@ class HybridSimulator:
 
     def _complete(self, q: np.ndarray, v: np.ndarray) -> None:
         """Front-leg coordinates and rates from the independent ones (IK, eq. (9))."""
-        self.biped._front_leg_ik(q, self._fx, self._fz)
-        self.biped._chain_velocity(q, v)
+        self._fast.front_leg_ik(q, self._fx, self._fz)
+        self._fast.chain_velocity(q, v)
 
     def _takeoff(self, reason: str, **details: Any) -> None:
-        self._close_episodes()
+        self._episodes.close_all(self._t)
         self._g = None
         self._set_x(np.concatenate(relabel(self._q, self._v)))
+        self._leg = other_leg(self._leg)
         if reason != "requested":
             # The torque held over the rest of this period was computed for double
             # support in the old coordinates: keep the physical joint torques
@@ -426,25 +396,11 @@ class HybridSimulator:
     def _land_swing_foot(self, residual: float) -> dict[str, Any]:
         """Put the swing foot on the ground where it is and apply the impact eq. (5)
         (the front foot is then that point); returns the event details."""
-        b = self.biped
-        self._close_episodes()
+        self._episodes.close_all(self._t)
         self._g = None
-        foot = self._stance + b._point_xz(b._sw, self._q)
-        foot_v = b._point_jacobian(b._sw, self._q) @ self._v
-        ke = b._kinetic(self._q, self._v)
-        self._set_front(np.array([foot[0], self.terrain.height(foot[0])]))
-        b._front_leg_ik(self._q, self._fx, self._fz)  # moves the foot by ~residual
-        v_plus, impulse, delta_e = b._impact(self._q, self._v)
-        self._v[:] = v_plus
-        return {
-            "foot": self._front.tolist(),
-            "foot_velocity": foot_v.tolist(),
-            "impulse": impulse.tolist(),
-            "energy_loss": -delta_e,
-            "kinetic_before": ke,
-            "kinetic_after": b._kinetic(self._q, self._v),
-            "guard_residual": residual,
-        }
+        front, details = land_swing_foot(self.biped, self._q, self._v, self._stance, self.terrain)
+        self._set_front(front)
+        return {**details, "guard_residual": residual}
 
     def _touchdown(self, residual: float) -> None:
         details = self._land_swing_foot(residual)
@@ -455,13 +411,14 @@ class HybridSimulator:
 
     def _behind_stance(self) -> bool:
         """Whether the swing foot is behind (x below) the stance foot."""
-        return float(self.biped._point_xz(self.biped._sw, self._q)[0]) < 0.0
+        return float(self._fast.point(self._sw, self._q)[0]) < 0.0
 
     def _recontact(self, residual: float) -> None:
         """The lifted rear foot lands again: impact eq. (5) on it, then the take-off is
         undone (`relabel` back, it is the stance foot again); `step` is unchanged."""
         details = self._land_swing_foot(residual)
         self._set_x(np.concatenate(relabel(self._q, self._v)))
+        self._leg = other_leg(self._leg)
         self._tau = relabel_torque(self._tau)  # the held torque, as at a forced take-off
         rear, front = self._front, self._stance
         self._stance = rear
@@ -493,14 +450,13 @@ class HybridSimulator:
         if math.isfinite(float(f_stance @ f_stance + f_front @ f_front)):
             self._f_stance, self._f_front = f_stance, f_front  # else keep the last finite ones
         self._record_sample(self._every != 0)
-        self._close_episodes()
+        self._episodes.close_all(self._t)
         self._outcome = self._log.outcome = outcome
         self._event(EventKind.END, outcome=outcome.value, **details)
         self._state = None
 
     def _event(self, kind: EventKind, t: float | None = None, **details: Any) -> None:
-        details = {k: _jsonable(x) for k, x in details.items()}
-        self._log.events.append(Event(kind, self._t if t is None else t, details))
+        self._log.events.append(Event.make(kind, self._t if t is None else t, **details))
 
     # ------------------------------------------------------------------ contact forces
     def _feet(self):
@@ -516,105 +472,55 @@ class HybridSimulator:
         self._qdd_at = self._x, self._qdd
 
     def _forces_at(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(stance-foot force, front-foot force) [N] at (q, v) under the held torque.
-
-        The stance (base) force is the total momentum rate minus gravity, the front
-        foot's lambda and the external forces: m a_G - m g0 - lambda - sum(f_ext).
-        """
-        b = self.biped
-        fext = b._fext_at(q, self._active)
-        if self._mode is Mode.SINGLE:
-            qdd, lam = b._aba(q, v, self._tau, fext), _ZERO2
-        else:
-            method = self.config.double_support
-            qdd, lam = b._closed_chain_dynamics(q, v.copy(), self._tau, method, fext)
-            lam = lam.copy()
-        self._qdd = qdd
-        pin.centerOfMass(self._model, self._data, q, v, qdd, False)
-        f = self.biped.mass * self._data.acom[0][XZ] - lam - self._fsum
-        f[1] += self._mg
-        return f, lam
+        """(stance-foot force, front-foot force) [N] at (q, v) under the held torque
+        (`contact_forces`); its qdd is kept in `_qdd`."""
+        self._qdd, f_stance, f_front = contact_forces(
+            self.biped,
+            q,
+            v,
+            self._tau,
+            self._mode,
+            self.config.double_support,
+            self._loads.active,
+            self._loads.total,
+        )
+        return f_stance, f_front
 
     def _record_sample(self, row: bool = True) -> None:
         """Track violations at the current state (after `_contact_forces`); log a row if `row`."""
         if row:
             self._write_row()
-        mu = self.config.mu
-        for foot, f in self._feet():
-            fx, fz = f.tolist()
-            # > 0: violated [N]; a pulling contact counts as unilateral only
-            pull, slip = -fz, (abs(fx) - mu * fz if fz > 0.0 else 0.0)
-            if pull > 0.0 or slip > 0.0 or self._episodes:
-                self._track(EventKind.UNILATERAL_VIOLATION, foot, pull)
-                self._track(EventKind.FRICTION_VIOLATION, foot, slip)
+        self._episodes.sample(self._t, self._feet(), self.config.mu)
 
     def _write_row(self) -> None:
         d = self._data
         pin.centerOfMass(self._model, d, self._q, self._v, False)  # also sets data.v
         com = self._stance + d.com[0][XZ]
-        row = self._log._row()
-        row[0] = self._t
-        row[_C_Q] = self._q
-        row[_C_V] = self._v
-        row[_C_TAU] = self._tau
-        row[_C_MODE] = self._mode
-        row[_C_STEP] = self._step
-        row[_C_COM] = com
-        row[_C_COM_VEL] = d.vcom[0][XZ]
-        row[_C_F_STANCE] = self._f_stance
-        row[_C_F_FRONT] = self._f_front
-        row[_C_KINETIC] = pin.computeKineticEnergy(self._model, d)  # from data.v
-        row[_C_POTENTIAL] = self._mg * com[1]
-        row[_C_STANCE] = self._stance
-
-    def _track(self, kind: EventKind, foot: str, excess: float) -> None:
-        """Open, extend or close a violation episode (excess > 0: violated, in [N])."""
-        key = (kind, foot)
-        ep = self._episodes.get(key)
-        if excess > 0.0:
-            if ep is None:
-                self._episodes[key] = {"t": self._t, "peak": excess, "t_peak": self._t, "n": 1}
-            else:
-                ep["n"] += 1
-                if excess > ep["peak"]:
-                    ep["peak"], ep["t_peak"] = excess, self._t
-        elif ep is not None:
-            self._close(key)
-
-    def _close(self, key: tuple[EventKind, str]) -> None:
-        ep = self._episodes.pop(key)
-        kind, foot = key
-        details = {"foot": foot, "t_end": self._t, "peak": ep["peak"], "t_peak": ep["t_peak"]}
-        self._event(kind, t=ep["t"], samples=ep["n"], **details)
-
-    def _close_episodes(self) -> None:
-        for key in list(self._episodes):
-            self._close(key)
+        self._log.append(
+            self._t,
+            self._q,
+            self._v,
+            self._tau,
+            self._mode,
+            self._step,
+            com,
+            d.vcom[0][XZ],
+            self._f_stance,
+            self._f_front,
+            pin.computeKineticEnergy(self._model, d),  # from data.v
+            self._mg * com[1],
+            self._stance,
+        )
 
     # ------------------------------------------------------------------ flow and guards
-    def _set_loads(self, t: float) -> bool:
-        """Switch to the external forces active at time t [s]; True if the set changed."""
-        if not self.forces:
-            return False
-        on = [i for i, f in enumerate(self.forces) if f.t_start <= t < f.t_end]
-        active = [self._resolved[i] for i in on]
-        changed = len(active) != len(self._active) or any(
-            a is not b for a, b in zip(active, self._active, strict=False)
-        )
-        self._active = active
-        self._fsum = np.zeros(2)
-        for i in on:
-            self._fsum += self.forces[i].force
-        return changed
-
     def _acc(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The flow's qdd; in double support q, v are first completed in place."""
-        b = self.biped
-        fext = b._fext_at(q, self._active) if self._active else None
+        fast, active = self._fast, self._loads.active
+        fext = fast.fext_at(q, active) if active else None
         if self._mode is Mode.SINGLE:
-            return b._aba(q, v, self._tau, fext)
-        b._front_leg_ik(q, self._fx, self._fz)
-        return b._closed_chain_dynamics(q, v, self._tau, self.config.double_support, fext)[0]
+            return fast.aba(q, v, self._tau, fext)
+        fast.front_leg_ik(q, self._fx, self._fz)
+        return fast.closed_chain_dynamics(q, v, self._tau, self.config.double_support, fext)[0]
 
     def _set_x(self, x: np.ndarray) -> None:
         """Adopt x = (q, v) as the continuous state; q and v are views into it."""
@@ -644,7 +550,7 @@ class HybridSimulator:
 
         Leaves the forward kinematics of q in `data` (used by `_guards`).
         """
-        foot = self.biped._point_xz(self.biped._sw, q)
+        foot = self._fast.point(self._sw, q)
         x, z = float(self._stance[0] + foot[0]), float(self._stance[1] + foot[1])
         return z - self.terrain.height(x)
 
@@ -659,7 +565,7 @@ class HybridSimulator:
 
         `forces` (stance, front) may be passed when already known at (q, v).
         """
-        c, b = self.config, self.biped
+        c = self.config
         g = [_INACTIVE] * len(_GUARD_NAMES)
         double = self._mode is Mode.DOUBLE
         if double:
@@ -675,7 +581,7 @@ class HybridSimulator:
             g[_G_FALL] = float(com[2]) - c.fall_height
             g[_G_KNEE_STANCE] = float(q[1])
             if double:  # the front leg stretched: cos(q4) reaches 1
-                g[_G_KNEE_SWING] = 1.0 - b._front_leg_reach(q, self._fx, self._fz)[0]
+                g[_G_KNEE_SWING] = 1.0 - self._fast.front_leg_reach(q, self._fx, self._fz)[0]
             else:
                 g[_G_KNEE_SWING] = -float(q[3])
         if self._force_guards():
@@ -701,11 +607,11 @@ class HybridSimulator:
             dt = t_end - self._t
             if dt <= 1e-12 * h:
                 break
-            if self._edges:
-                edge = next((e for e in self._edges if self._t + 1e-15 < e < t_end), None)
+            if self._loads.edges:
+                edge = next((e for e in self._loads.edges if self._t + 1e-15 < e < t_end), None)
                 if edge is not None:
                     dt = edge - self._t
-                if self._set_loads(self._t + 0.5 * dt):
+                if self._loads.switch(self._t + 0.5 * dt):
                     self._settle()  # the forces jump at a window edge: re-check, new guards
                     if self._outcome is not None:
                         return
@@ -757,7 +663,7 @@ class HybridSimulator:
                 self._end(
                     Outcome.FOOT_BELOW_GROUND,
                     guard="terrain riser",
-                    foot=(self._stance + self.biped._point_xz(self.biped._sw, self._q)).tolist(),
+                    foot=(self._stance + self._fast.point(self._sw, self._q)).tolist(),
                 )
                 return
             self._touchdown(residual)

@@ -1,4 +1,8 @@
-"""Types of the hybrid plant: outcomes, events, terrain, external forces, settings."""
+"""Types of the hybrid plant: outcomes, events, terrain, external forces, settings.
+
+`ForceSchedule` also keeps which external forces are on (their time windows), for
+`wbc.sim.hybrid.HybridSimulator`.
+"""
 
 from __future__ import annotations
 
@@ -8,11 +12,21 @@ from enum import Enum
 from itertools import pairwise
 from typing import Any
 
+import numpy as np
+
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, UnknownNameError
-from wbc.sim.biped import DS_METHODS, PointForce
+from wbc.sim.biped import DS_METHODS, Biped, PointForce
 
-__all__ = ["Event", "EventKind", "ExternalForce", "Outcome", "SimConfig", "Terrain"]
+__all__ = [
+    "Event",
+    "EventKind",
+    "ExternalForce",
+    "ForceSchedule",
+    "Outcome",
+    "SimConfig",
+    "Terrain",
+]
 
 
 class Outcome(Enum):
@@ -46,6 +60,20 @@ class Event:
     kind: EventKind
     t: float
     details: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def make(cls, kind: EventKind, t: float, **details: Any) -> Event:
+        """An event with `details` made JSON-serialisable (arrays to lists, numpy scalars
+        to Python numbers)."""
+        return cls(kind, t, {k: _jsonable(x) for k, x in details.items()})
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return x
 
 
 @dataclass(frozen=True)
@@ -107,6 +135,51 @@ class ExternalForce:
         return PointForce(self.frame, self.force, self.offset)
 
 
+class ForceSchedule:
+    """The external forces of a run and which of them are on.
+
+    Args:
+        forces: the forces with their time windows.
+        biped: the robot, to resolve each force's point (`Biped.resolve_loads`).
+
+    Attributes:
+        forces: the forces, in the given order.
+        edges: the sorted window edges [s] (integration steps are split there).
+        active: the resolved loads on since the last `switch` (`BipedKernels.fext_at`).
+        total: their summed force, world (x, z) [N].
+    """
+
+    def __init__(self, forces: tuple[ExternalForce, ...], biped: Biped) -> None:
+        forces = tuple(forces)
+        for f in forces:
+            if not isinstance(f, ExternalForce):
+                raise InvalidParameterError(f"forces must be ExternalForce objects, got {f!r}")
+        self._resolved = [biped.resolve_loads((f.load,))[0] for f in forces]
+        self.forces = forces
+        self.edges = sorted({e for f in forces for e in (float(f.t_start), f.t_end)})
+        self.clear()
+
+    def clear(self) -> None:
+        """No force on (the start of a run)."""
+        self.active: list = []
+        self.total = np.zeros(2)
+
+    def switch(self, t: float) -> bool:
+        """Switch to the forces on at time t [s]; True if the set changed."""
+        if not self.forces:
+            return False
+        on = [i for i, f in enumerate(self.forces) if f.t_start <= t < f.t_end]
+        active = [self._resolved[i] for i in on]
+        changed = len(active) != len(self.active) or any(
+            a is not b for a, b in zip(active, self.active, strict=False)
+        )
+        self.active = active
+        self.total = np.zeros(2)
+        for i in on:
+            self.total += self.forces[i].force
+        return changed
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Settings of `HybridSimulator` (times [s], lengths [m]).
@@ -115,8 +188,8 @@ class SimConfig:
         control_period: zero-order-hold period of the torques (the paper's 0.1 ms).
         substeps: fixed RK4 steps per control period.
         double_support: ``"kkt"`` (constrained system solved by pinocchio, the
-            default: one evaluation costs ~40% of a "gamma" one here) or ``"gamma"``
-            (the paper's reduced model, eq. (10)-(11)); both give the same
+            default, being the cheaper to evaluate: ``docs/simulator.md``) or
+            ``"gamma"`` (the paper's reduced model, eq. (10)-(11)); both give the same
             accelerations and forces to round-off (tested).
         mu: friction coefficient of the cone |f_x| <= mu f_z.
         strict_unilateral: end the run when a normal force pulls (f_z < 0).

@@ -1,23 +1,48 @@
-"""The controller/plant boundary: contact mode, measured state, control output, relabelling.
+"""The controller/plant boundary: what a controller measures, what it returns, leg labels.
 
-The plant (`wbc.sim.hybrid.HybridSimulator`) produces a `SimState` every control
-period; a controller reads it and returns torques or a `ControlOutput`. The model is
-fixed-base at the stance foot, so at a take-off (and at a re-contact, which undoes one)
-the plant relabels the legs: `relabel` maps the coordinates, `relabel_torque` a
-held torque.
+A controller is any callable ``controller(t, state) -> tau | ControlOutput``. Every
+control period the plant (`wbc.sim.hybrid.HybridSimulator`) hands it a `SimState`,
+the measurement: joint angles and rates, time, contact mode, footholds, step count,
+contact forces and which physical leg is the stance leg. The controller returns
+torques (5,) [N m], or a `ControlOutput` that may also request the take-off of the
+rear foot in double support. Nothing here depends on the plant or on a controller;
+the plant, the disturbance wrappers (`wbc.sim.disturbances`) and the walking
+controller (`wbc.tasks.walking`) all use it.
+
+Leg labels. The model is fixed-base at the stance foot (`wbc.sim.biped_model`), so
+when the stance role passes to the other leg the coordinates are relabelled:
+`relabel` maps (q, v), `relabel_torque` a torque computed in the old coordinates.
+That happens at a take-off (the front foot becomes the stance foot) and at a
+re-contact (a lifted rear foot lands again: the take-off is undone); a touchdown
+changes no label. The plant is the one that knows when either happened, so it keeps
+`SimState.stance_leg`, the physical leg (0 or 1) that is the stance leg, flipping it
+(`other_leg`) at every relabelling. A controller that requests a take-off computes
+its torques in the coordinates the plant is about to switch to: `takeoff_state` is
+the measurement as it will read after that take-off.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import IntEnum
 
 import numpy as np
 
 from wbc import checks
+from wbc.exceptions import InvalidParameterError, ShapeError
 from wbc.sim.biped_model import NQ, STANDING
 
-__all__ = ["RELABEL_MATRIX", "ControlOutput", "Mode", "SimState", "relabel", "relabel_torque"]
+__all__ = [
+    "RELABEL_MATRIX",
+    "ControlOutput",
+    "Mode",
+    "SimState",
+    "other_leg",
+    "parse_output",
+    "relabel",
+    "relabel_torque",
+    "takeoff_state",
+]
 
 
 class Mode(IntEnum):
@@ -33,11 +58,33 @@ class ControlOutput:
 
     Attributes:
         tau: joint torques (5,) [N m], held over the control period.
-        request_takeoff: in double support, lift the rear foot now (ignored otherwise).
+        request_takeoff: in double support, lift the rear foot now (ignored otherwise);
+            tau is then in the coordinates after the take-off (`takeoff_state`).
     """
 
     tau: np.ndarray
     request_takeoff: bool = False
+
+
+def parse_output(u: object) -> tuple[np.ndarray, bool]:
+    """(tau as a new float array (5,) [N m], request_takeoff) of a controller's output.
+
+    Args:
+        u: torques (5,) or a `ControlOutput`.
+
+    Raises:
+        ShapeError: not a numeric array of shape (5,).
+    """
+    request = False
+    if isinstance(u, ControlOutput):
+        u, request = u.tau, bool(u.request_takeoff)
+    try:
+        tau = np.array(u, dtype=float)
+    except (TypeError, ValueError):
+        raise ShapeError(f"tau must be a numeric array of shape ({NQ},), got {u!r}") from None
+    if tau.shape != (NQ,):
+        raise ShapeError(f"tau must have shape ({NQ},), got {tau.shape}")
+    return tau, request
 
 
 def _zero2() -> np.ndarray:
@@ -46,7 +93,11 @@ def _zero2() -> np.ndarray:
 
 @dataclass(frozen=True, slots=True)
 class SimState:
-    """A read-only snapshot of the hybrid state (also the initial state of `reset`).
+    """The measured state a controller reads: a read-only snapshot of the plant.
+
+    The plant produces one per control period (`HybridSimulator.state`); it is also
+    the initial state of `HybridSimulator.reset`. Joint coordinates are those of the
+    current labelling: q1 is the stance ankle (`wbc.sim.biped_model`).
 
     Attributes:
         q: joint angles (5,) [rad]; v: joint rates (5,) [rad/s].
@@ -60,6 +111,9 @@ class SimState:
             feet at the last control sample (zero before the first one).
         armed: touchdown armed (swing foot has cleared `clearance`); None in `reset`
             means: armed iff the swing foot is above the clearance now.
+        stance_leg: the physical leg (0 or 1) that is the stance leg; the plant flips
+            it at every take-off and re-contact (module docstring). In `reset`, the
+            label of the initial stance leg.
     """
 
     q: np.ndarray
@@ -72,6 +126,64 @@ class SimState:
     stance_force: np.ndarray = field(default_factory=_zero2)
     front_force: np.ndarray = field(default_factory=_zero2)
     armed: bool | None = None
+    stance_leg: int = 0
+
+    def checked(self, name: str = "state") -> SimState:
+        """A copy with validated fields: fresh float arrays q, v (5,) and stance_foot
+        (2,), mode a `Mode`, step an int >= 0, stance_leg 0 or 1.
+
+        Args:
+            name: how errors name the state.
+
+        Raises:
+            ShapeError, InvalidParameterError: a field is malformed.
+        """
+        q = checks.array(f"{name}.q", self.q, (NQ,)).copy()
+        v = checks.array(f"{name}.v", self.v, (NQ,)).copy()
+        stance = checks.array(f"{name}.stance_foot", self.stance_foot, (2,)).copy()
+        try:
+            mode = Mode(self.mode)
+        except ValueError:
+            raise InvalidParameterError(f"{name}.mode must be a Mode, got {self.mode!r}") from None
+        if not isinstance(self.step, int) or self.step < 0:
+            raise InvalidParameterError(f"{name}.step must be an int >= 0, got {self.step!r}")
+        leg = self.stance_leg
+        if isinstance(leg, bool) or not isinstance(leg, int | np.integer) or leg not in (0, 1):
+            raise InvalidParameterError(f"{name}.stance_leg must be 0 or 1, got {leg!r}")
+        return replace(self, q=q, v=v, mode=mode, stance_foot=stance, stance_leg=int(leg))
+
+    @property
+    def swing_leg(self) -> int:
+        """The physical leg (0 or 1) that is not the stance leg (the front leg in double
+        support)."""
+        return other_leg(self.stance_leg)
+
+
+def other_leg(leg: int) -> int:
+    """The other physical leg: the stance leg after a relabelling (take-off, re-contact)."""
+    return 1 - leg
+
+
+def takeoff_state(state: SimState) -> SimState:
+    """The measurement after a take-off from double-support `state`, as the plant relabels it.
+
+    The front foot becomes the stance foot (`relabel` of q and v, `other_leg`), the
+    robot is in single support with the touchdown not yet armed; the stance force is
+    the one last measured on that foot (the plant measures new ones at its next sample).
+    """
+    q, v = relabel(state.q, state.v)
+    return replace(
+        state,
+        q=q,
+        v=v,
+        mode=Mode.SINGLE,
+        stance_foot=state.front_foot,
+        front_foot=None,
+        stance_force=state.front_force,
+        front_force=_zero2(),
+        armed=False,
+        stance_leg=other_leg(state.stance_leg),
+    )
 
 
 def _wrap(x: float, center: float) -> float:

@@ -19,7 +19,10 @@ from collections.abc import Callable
 
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, WbcError
-from wbc.sim.hybrid import Event, HybridSimulator, Outcome, SimLog, SimState
+from wbc.sim.hybrid import HybridSimulator
+from wbc.sim.hybrid_types import Event, Outcome
+from wbc.sim.interface import SimState
+from wbc.sim.sim_log import SimLog
 
 __all__ = ["ClosedLoop", "Controller"]
 

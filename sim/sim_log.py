@@ -46,13 +46,14 @@ _C_KINETIC, _C_POTENTIAL, _C_STANCE = (_SLICES[k] for k in ("kinetic", "potentia
 class SimLog:
     """Samples of a run (one row per control sample, plus the final state) and its events.
 
-    Arrays are read through attributes named as the columns (``log.t``, ``log.q``,
-    ``log.com``, ...; see `COLUMNS`); rows live in preallocated chunks.
+    Rows are written by `append` (the simulator, once per logged sample) and read
+    through attributes named as the columns (``log.t``, ``log.q``, ``log.com``, ...;
+    see `COLUMNS`); they live in preallocated chunks.
 
     Args:
         chunk: rows per preallocated chunk.
         max_rows: keep only the latest `max_rows` rows (None: all); memory stays
-            below max_rows + chunk rows.
+            below max_rows + 2 chunk rows (`capacity`).
 
     Attributes:
         events: the run's `Event` list, in time order.
@@ -61,6 +62,8 @@ class SimLog:
     """
 
     COLUMNS = tuple(name for name, _ in _COLUMNS)
+    #: entries per row of each column, in `COLUMNS` order
+    WIDTHS = tuple(width for _, width in _COLUMNS)
 
     def __init__(self, chunk: int = 8192, max_rows: int | None = None):
         self._chunk = chunk
@@ -72,6 +75,52 @@ class SimLog:
         self.events: list[Event] = []
         self.outcome: Outcome | None = None
         self.meta: dict[str, Any] = {}
+
+    def append(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        mode: int,
+        step: int,
+        com: np.ndarray,
+        com_vel: np.ndarray,
+        stance_force: np.ndarray,
+        front_force: np.ndarray,
+        kinetic: float,
+        potential: float,
+        stance_foot: np.ndarray,
+    ) -> None:
+        """Log one sample; the arguments are the columns (`COLUMNS`, `WIDTHS`), in SI units.
+
+        Args:
+            t: time [s]; q, v, tau: joint angles [rad], rates [rad/s], torques [N m].
+            mode: contact mode (1 single, 2 double support); step: touchdowns so far.
+            com, com_vel: world CoM (x, z) [m] and its velocity [m/s].
+            stance_force, front_force: ground forces on the stance and front feet [N].
+            kinetic, potential: energies [J] (potential m g z_G in the world).
+            stance_foot: world (x, z) of the stance foot [m].
+        """
+        row = self._row()
+        row[0] = t
+        row[_C_Q] = q
+        row[_C_V] = v
+        row[_C_TAU] = tau
+        row[_C_MODE] = mode
+        row[_C_STEP] = step
+        row[_C_COM] = com
+        row[_C_COM_VEL] = com_vel
+        row[_C_F_STANCE] = stance_force
+        row[_C_F_FRONT] = front_force
+        row[_C_KINETIC] = kinetic
+        row[_C_POTENTIAL] = potential
+        row[_C_STANCE] = stance_foot
+
+    @property
+    def capacity(self) -> int:
+        """Rows of memory held (kept, dropped-but-allocated and free), >= len(self)."""
+        return (len(self._full) + 1) * self._chunk
 
     def _row(self) -> np.ndarray:
         """A view of the next row, to fill in place."""

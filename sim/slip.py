@@ -51,13 +51,13 @@ from wbc.sim.slip_model import (
     Mode,
     SlipParams,
     SlipState,
-    _rhs,
-    _spring,
     energy_gravity_offset,
     min_vlo_energy,
     slip_acceleration,
     slip_energy,
+    slip_flow,
     spring_force,
+    spring_kernel,
     vlo_potential,
     vlo_state,
     vlo_violation,
@@ -239,7 +239,7 @@ class _Samples:
         elastic = np.zeros(n)
         for i, foot in enumerate(feet):
             leg_id = leg if i == 0 else 1 - leg
-            _, fz, e = _spring(p.k, p.l0, x - foot[0], z - foot[1])
+            _, fz, e = spring_kernel(p.k, p.l0, x - foot[0], z - foot[1])
             feet_by_leg[:, leg_id] = foot
             grf[:, leg_id] = fz
             elastic += e
@@ -368,7 +368,7 @@ def simulate(
             t_eval = np.arange(math.floor(t / sample_dt) + 1, t_max / sample_dt) * sample_dt
             t_eval = np.append(t_eval, t_max)  # so that a run hitting t_max ends there
         sol = solve_ivp(
-            _rhs(params, feet, energy_control),
+            slip_flow(params, feet, energy_control),
             (t, t_max),
             y,
             method=method,

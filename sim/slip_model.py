@@ -22,6 +22,7 @@ from wbc import checks
 from wbc.exceptions import InvalidParameterError
 
 __all__ = [
+    "V_MIN",
     "EnergyControl",
     "Mode",
     "SlipParams",
@@ -30,7 +31,9 @@ __all__ = [
     "min_vlo_energy",
     "slip_acceleration",
     "slip_energy",
+    "slip_flow",
     "spring_force",
+    "spring_kernel",
     "vlo_potential",
     "vlo_state",
     "vlo_violation",
@@ -110,13 +113,14 @@ def min_vlo_energy(params: SlipParams) -> float:
 
 # ---------------------------------------------------------------- scalar kernels
 # The right-hand side runs a few hundred times per step and ~10^5 times per fixed-point
-# search, so the physics is written once on plain floats (the spring kernel also
+# search, so the physics is written once on plain floats (`spring_kernel` also
 # broadcasts over numpy arrays, for sampled trajectories); the public functions below
-# validate their inputs and call these.
+# validate their inputs and call these, and so does the flow (`slip_flow`).
 
 
-def _spring(k: float, l0: float, dx, dz):
-    """Spring force on the CoM and elastic energy for the offset d = x_com - x_foot."""
+def spring_kernel(k: float, l0: float, dx, dz):
+    """(fx, fz, elastic energy) of one leg spring (k [N/m], l0 [m]) for the offset
+    d = x_com - x_foot [m]: floats or numpy arrays, unchecked (`spring_force` checks)."""
     length = (dx * dx + dz * dz) ** 0.5
     s = k * (l0 - length) / length
     return s * dx, s * dz, 0.5 * k * (l0 - length) ** 2
@@ -126,7 +130,7 @@ def _springs(k: float, l0: float, x, z, feet: Sequence[tuple[float, float]]):
     """Sum of the spring forces of all active legs and their elastic energy."""
     fx = fz = elastic = 0.0
     for px, pz in feet:
-        f_x, f_z, e = _spring(k, l0, x - px, z - pz)
+        f_x, f_z, e = spring_kernel(k, l0, x - px, z - pz)
         fx, fz, elastic = fx + f_x, fz + f_z, elastic + e
     return fx, fz, elastic
 
@@ -145,7 +149,7 @@ def _xz(name: str, value: object) -> tuple[float, float]:
     """A validated planar vector (x, z) as two floats (raises as `checks.array` does).
 
     The control loop passes finite float64 arrays of shape (2,): those take a fast
-    path (~0.5 us instead of ~5 us for the general check, which runs otherwise).
+    path that skips the general check's overhead (which runs otherwise).
     """
     if type(value) is np.ndarray and value.dtype is _F64 and value.shape == (2,):
         x, z = value.tolist()
@@ -184,7 +188,7 @@ def _leg_force(params: SlipParams, x: float, z: float, px: float, pz: float, x_c
     dx, dz = x - px, z - pz
     if dx == 0.0 and dz == 0.0:
         raise InvalidParameterError(f"leg length must be > 0 m, got x_com = x_foot = {x_com}")
-    fx, fz, _ = _spring(params.k, params.l0, dx, dz)
+    fx, fz, _ = spring_kernel(params.k, params.l0, dx, dz)
     return fx, fz
 
 
@@ -402,10 +406,19 @@ def vlo_state(params: SlipParams, z: float, theta: float, x: float = 0.0) -> Sli
     return SlipState(np.array([x, z]), v, (np.array([x, 0.0]),))
 
 
-def _rhs(
+def slip_flow(
     params: SlipParams, feet: list[np.ndarray], control: EnergyControl | None
 ) -> Callable[[float, np.ndarray], list[float]]:
-    """Right-hand side of eq. (1), or of eq. (17) with eq. (16) when `control` is given."""
+    """The flow f(t, y) of eq. (1), or of eq. (17) with eq. (16) when `control` is given.
+
+    Args:
+        params: SLIP parameters.
+        feet: the active foot points (x, z) [m].
+        control: the energy law's settings, or None.
+
+    Returns:
+        ``f(t, y) -> [xd, zd, xdd, zdd]`` for y = (x, z, xd, zd), as `solve_ivp` takes it.
+    """
     m, k, l0, g = params.m, params.k, params.l0, params.g
     pts = [(float(f[0]), float(f[1])) for f in feet]
 

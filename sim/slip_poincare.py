@@ -23,11 +23,9 @@ from scipy.optimize import root
 
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, SimulationError
-from wbc.sim.slip import (
-    Outcome,
+from wbc.sim.slip import Outcome, SlipResult, simulate
+from wbc.sim.slip_model import (
     SlipParams,
-    SlipResult,
-    simulate,
     vlo_potential,
     vlo_state,
     vlo_violation,

@@ -1,7 +1,7 @@
 """Energy controller of the SLIP template, eq. (14)-(16), as used by the CoM task.
 
 The law itself (Delta g of eq. (16), its regularization at small speed, and the SLIP
-energy) lives in `wbc.sim.slip`, so that the controlled template and the CoM task of
+energy) lives in `wbc.sim.slip_model`, so that the controlled template and the CoM task of
 the robot share one implementation; this module only evaluates it on the robot's
 CoM state.
 """
@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from wbc.sim.slip import V_MIN, EnergyControl, SlipParams, energy_gravity_offset, slip_energy
+from wbc.sim.slip_model import V_MIN, EnergyControl, SlipParams, energy_gravity_offset, slip_energy
 
 
 class EnergyController:

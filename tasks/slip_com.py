@@ -32,7 +32,7 @@ import numpy as np
 from wbc.exceptions import InvalidParameterError
 from wbc.model import State
 from wbc.reduced import project, spd_solve
-from wbc.sim.slip import SlipParams, slip_acceleration
+from wbc.sim.slip_model import SlipParams, slip_acceleration
 from wbc.stack import register_task
 from wbc.task import Task
 from wbc.tasks.energy import EnergyController

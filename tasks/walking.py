@@ -1,6 +1,7 @@
 """The walking controller: the SLIP template, its energy law, a task stack per phase and a solver.
 
-This is the glue of the paper's Fig. 2 (DESIGN.md sec. 2). Per control tick:
+This is the glue of the paper's Fig. 2: template, energy law, tasks and solver, one
+object per block. Per control tick:
 
 1. the template state: which virtual legs are active and their feet. A new virtual
    leg engages at the robot's physical touchdown (the new foot is the robot's
@@ -65,10 +66,12 @@ from wbc.constraints import FrictionCone, NormalForce, TorqueLimit
 from wbc.exceptions import InvalidParameterError, SimulationError, UnknownNameError
 from wbc.model import Contact, RobotModel
 from wbc.reduced import forward_dynamics
-from wbc.sim.biped import FRAMES, Biped, BipedParams, build_model, relabel
+from wbc.sim.biped import Biped
+from wbc.sim.biped_model import FRAMES, BipedParams, build_model
 from wbc.sim.clik import initial_state as clik_initial_state
-from wbc.sim.hybrid import ControlOutput, Mode, SimState
-from wbc.sim.slip import EnergyControl, SlipParams, simulate, spring_force, vlo_state
+from wbc.sim.interface import ControlOutput, Mode, SimState, takeoff_state
+from wbc.sim.slip import simulate
+from wbc.sim.slip_model import EnergyControl, SlipParams, spring_force, vlo_state
 from wbc.sim.slip_poincare import FixedPoint, find_fixed_points
 from wbc.solvers import available_solvers, get_solver
 from wbc.stack import Stack
@@ -161,7 +164,7 @@ def slip_gait(params: SlipParams | None = None, fixed_point: FixedPoint | None =
         beta_touchdown=math.atan2(rel_td[1], rel_td[0]),
         beta_takeoff=math.atan2(rel_to[1], rel_to[0]),
         takeoff_offset=np.asarray(to.feet[0] - to.x, dtype=float),
-        touchdown_angle=math.pi - p.alpha,  # new foot at x_G + l0 cos(alpha) (DESIGN sec. 5)
+        touchdown_angle=math.pi - p.alpha,  # the new foot is at x_G + l0 cos(alpha)
         com_touchdown=np.asarray(rel_td, dtype=float),
         vel_touchdown=np.asarray(td.v, dtype=float),
         com_takeoff=np.asarray(rel_to, dtype=float),
@@ -396,9 +399,8 @@ class WalkingController:
         self.distribution = TorqueDistributionTask()
         self._biped = Biped(self.biped)
         self.log = ControllerLog(max_len=log_length)
-        self._mode: Mode | None = None
-        self._leg = 0  # physical id of the stance leg (flips at every take-off)
-        self._step: int | None = None  # the plant's touchdown count at the last tick
+        self._mode: Mode | None = None  # the phase of the last tick's stack
+        self._leg = 0  # physical stance leg of the last tick's stack (`SimState.stance_leg`)
         self.solver = None
         self.set_params(p)
         self._plan_initial_swing()
@@ -537,24 +539,22 @@ class WalkingController:
 
         When the rear virtual spring reaches l0 in double support, the controller
         requests the take-off and returns the torques of the single-support stack in
-        the relabelled coordinates the plant switches to (`wbc.sim.biped.relabel`):
-        torques of the double-support stack would act on a robot that no longer
-        stands on its rear foot.
+        the relabelled coordinates the plant switches to (`takeoff_state`): torques
+        of the double-support stack would act on a robot that no longer stands on
+        its rear foot. Per-leg logs follow the measured `SimState.stance_leg`.
         """
         t0 = time.perf_counter()
-        if s.mode is Mode.DOUBLE and self._mode is Mode.SINGLE and s.step == self._step:
-            self._leg = 1 - self._leg  # a re-contact undid the take-off (same footholds)
-        self._step = s.step
         feet = self.virtual_feet(s)
         takeoff = s.mode is Mode.DOUBLE and self._length(s.q, feet[0]) >= self.slip.l0
         if s.mode is Mode.DOUBLE and not takeoff:
+            self._leg = s.stance_leg
             state, tau, active = self._solve(t, s.q, s.v, Mode.DOUBLE, feet)
             # the rear foot lets go when the ground would have to pull it
             takeoff = self._rear_normal_force(state, tau) < self.params.min_normal_force
         if takeoff:  # relabelled: the front foot becomes the stance foot, the origin
-            (q, v), feet = relabel(s.q, s.v), [np.zeros(2)]
-            state, tau, active = self._solve(t, q, v, Mode.SINGLE, feet)
-        elif s.mode is Mode.SINGLE:
+            s = takeoff_state(s)
+        if s.mode is Mode.SINGLE:
+            self._leg, feet = s.stance_leg, self.virtual_feet(s)
             state, tau, active = self._solve(t, s.q, s.v, Mode.SINGLE, feet)
         self._record(t, state, feet, active, time.perf_counter() - t0)
         return ControlOutput(tau=tau, request_takeoff=takeoff)
@@ -568,7 +568,6 @@ class WalkingController:
         active = [f for f in feet if float(np.linalg.norm(x - f)) < self.slip.l0]
         state.info["slip_feet"] = active
         if self._mode is Mode.DOUBLE and mode is Mode.SINGLE:  # a take-off: new swing
-            self._leg = 1 - self._leg
             self._start_swing(state)
         self._mode = mode
         tau = self.solver.solve(self.stacks[mode], state).tau

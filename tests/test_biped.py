@@ -14,6 +14,7 @@ from hypothesis.extra.numpy import arrays
 
 from wbc.exceptions import IKError, InvalidParameterError, ShapeError, UnknownNameError
 from wbc.sim import biped as B
+from wbc.sim.interface import relabel
 
 BIPED = B.Biped()
 URDF_BIPED = B.Biped(model=B.load_urdf_model())
@@ -81,15 +82,17 @@ def test_nonlinear_effects_split_into_coriolis_and_gravity(q, v):
 def test_potential_energy_is_m_g_com_height():
     q, _ = states(1)[0]
     m = B.BipedParams().total_mass
-    assert B.potential_energy(q) == pytest.approx(m * 9.81 * B.com(q)[1], rel=1e-13)
+    assert BIPED.potential_energy(q) == pytest.approx(m * 9.81 * BIPED.com(q)[1], rel=1e-13)
     assert BIPED.mass == pytest.approx(m)
 
 
 def test_standing_geometry():
     """STANDING is upright: hip straight above the stance foot at leg length."""
     p = B.BipedParams()
-    np.testing.assert_allclose(B.hip(B.STANDING), [0, p.shank_length + p.thigh_length], atol=1e-15)
-    np.testing.assert_allclose(B.swing_foot(B.STANDING), [0, 0], atol=1e-15)
+    np.testing.assert_allclose(
+        BIPED.hip(B.STANDING), [0, p.shank_length + p.thigh_length], atol=1e-15
+    )
+    np.testing.assert_allclose(BIPED.swing_foot(B.STANDING), [0, 0], atol=1e-15)
     assert B.trunk_angle(B.STANDING) == pytest.approx(math.pi / 2)
 
 
@@ -129,24 +132,26 @@ def test_urdf_of_other_parameters(tmp_path):
 
 @pytest.mark.parametrize(("q", "v"), states(4))
 def test_jacobians_match_finite_differences(q, v):
-    np.testing.assert_allclose(B.com_jacobian(q), fd_jacobian(B.com, q), atol=1e-8)
-    np.testing.assert_allclose(B.hip_jacobian(q), fd_jacobian(B.hip, q), atol=1e-8)
-    np.testing.assert_allclose(B.swing_foot_jacobian(q), fd_jacobian(B.swing_foot, q), atol=1e-8)
+    np.testing.assert_allclose(BIPED.com_jacobian(q), fd_jacobian(BIPED.com, q), atol=1e-8)
+    np.testing.assert_allclose(BIPED.hip_jacobian(q), fd_jacobian(BIPED.hip, q), atol=1e-8)
+    np.testing.assert_allclose(
+        BIPED.swing_foot_jacobian(q), fd_jacobian(BIPED.swing_foot, q), atol=1e-8
+    )
     tip = fd_jacobian(lambda x: BIPED.point("trunk_tip", x), q)
     np.testing.assert_allclose(BIPED.point_jacobian("trunk_tip", q), tip, atol=1e-8)
     np.testing.assert_allclose(
-        BIPED.point_velocity("swing_foot", q, v), B.swing_foot_jacobian(q) @ v
+        BIPED.point_velocity("swing_foot", q, v), BIPED.swing_foot_jacobian(q) @ v
     )
-    np.testing.assert_allclose(BIPED.com_velocity(q, v), B.com_jacobian(q) @ v, atol=1e-13)
+    np.testing.assert_allclose(BIPED.com_velocity(q, v), BIPED.com_jacobian(q) @ v, atol=1e-13)
 
 
 @pytest.mark.parametrize(("q", "v"), states(4))
 def test_drifts_match_finite_differences(q, v):
     eps = 1e-6
     for jac, drift in (
-        (B.com_jacobian, B.com_drift),
-        (B.hip_jacobian, B.hip_drift),
-        (B.swing_foot_jacobian, B.swing_foot_drift),
+        (BIPED.com_jacobian, BIPED.com_drift),
+        (BIPED.hip_jacobian, BIPED.hip_drift),
+        (BIPED.swing_foot_jacobian, BIPED.swing_foot_drift),
     ):
         fd = (jac(q + eps * v) - jac(q - eps * v)) @ v / (2 * eps)  # d/dt J(q(t)) qd
         np.testing.assert_allclose(drift(q, v), fd, atol=1e-6 * max(1.0, np.abs(fd).max()))
@@ -170,17 +175,46 @@ state_seeds = st.integers(0, 2**32 - 1)
 def test_relabel_preserves_com_position_velocity_and_energy(seed):
     """At a take-off the old swing foot is still: v = Gamma qda (eq. (10))."""
     q, v = double_support_state(np.random.default_rng(seed))
-    qn, vn = B.relabel(q, v)
-    new_stance = B.swing_foot(q)  # the old swing foot, in the old frame
-    np.testing.assert_allclose(new_stance + B.com(qn), B.com(q), atol=1e-12)
-    np.testing.assert_allclose(new_stance + B.hip(qn), B.hip(q), atol=1e-12)
+    qn, vn = relabel(q, v)
+    new_stance = BIPED.swing_foot(q)  # the old swing foot, in the old frame
+    np.testing.assert_allclose(new_stance + BIPED.com(qn), BIPED.com(q), atol=1e-12)
+    np.testing.assert_allclose(new_stance + BIPED.hip(qn), BIPED.hip(q), atol=1e-12)
     np.testing.assert_allclose(BIPED.com_velocity(qn, vn), BIPED.com_velocity(q, v), atol=1e-11)
-    assert B.kinetic_energy(qn, vn) == pytest.approx(B.kinetic_energy(q, v), rel=1e-11, abs=1e-12)
+    assert BIPED.kinetic_energy(qn, vn) == pytest.approx(
+        BIPED.kinetic_energy(q, v), rel=1e-11, abs=1e-12
+    )
     turns = (B.trunk_angle(qn) - B.trunk_angle(q)) / (2 * math.pi)  # same angle mod 2 pi
     assert turns == pytest.approx(round(turns), abs=1e-12)
     # the knees stay on their branches and the new swing foot is the old stance foot
     assert qn[1] > 0 > qn[3]
-    np.testing.assert_allclose(new_stance + B.swing_foot(qn), [0, 0], atol=1e-12)
+    np.testing.assert_allclose(new_stance + BIPED.swing_foot(qn), [0, 0], atol=1e-12)
+
+
+def test_fast_entry_points_compute_the_checked_ones_bitwise():
+    """`Biped.fast` skips the checks and copies of the `Biped` methods, nothing else."""
+    q, v = random_state(np.random.default_rng(RNG_SEED))
+    fast, ids = BIPED.fast, BIPED.frame_ids
+    tau = np.linspace(-20.0, 20.0, 5)
+    for frame in POINTS:
+        np.testing.assert_array_equal(fast.point(ids[frame], q), BIPED.point(frame, q))
+        np.testing.assert_array_equal(
+            fast.point_jacobian(ids[frame], q), BIPED.point_jacobian(frame, q)
+        )
+        np.testing.assert_array_equal(fast.drift(ids[frame], q, v), BIPED.point_drift(frame, q, v))
+    assert fast.kinetic_energy(q, v) == BIPED.kinetic_energy(q, v)
+    np.testing.assert_array_equal(fast.aba(q, v, tau), BIPED.forward_dynamics(q, v, tau))
+    for a, b in zip(fast.impact(q, v), BIPED.impact(q, v), strict=True):
+        np.testing.assert_array_equal(a, b)
+    foot = BIPED.swing_foot(q) + np.array([0.05, -0.02])
+    qf = q.copy()
+    fast.front_leg_ik(qf, float(foot[0]), float(foot[1]))
+    np.testing.assert_array_equal(qf, BIPED.front_leg_ik(q, foot))
+    vc = v.copy()
+    fast.chain_velocity(qf, vc)  # the chain's rates, eq. (9), in place
+    for method in B.DS_METHODS:
+        got = fast.closed_chain_dynamics(qf, vc.copy(), tau, method)
+        for a, b in zip(got, BIPED.closed_chain_dynamics(qf, vc, tau, method), strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 # ------------------------------------------------------------------------ impact, eq. (5)-(6)
@@ -191,7 +225,7 @@ def test_relabel_preserves_com_position_velocity_and_energy(seed):
 def test_impact_stops_the_foot_and_loses_eq6_energy(seed, v_minus):
     q, _ = random_state(np.random.default_rng(seed))
     v_plus, impulse, delta_e = BIPED.impact(q, v_minus)
-    jc = B.swing_foot_jacobian(q)
+    jc = BIPED.swing_foot_jacobian(q)
     np.testing.assert_allclose(jc @ v_plus, [0, 0], atol=1e-10 * max(1.0, np.abs(v_minus).max()))
     # eq. (6), computed independently: -1/2 u^T (J M^-1 J^T)^-1 u with u = J qd^-
     m = BIPED.mass_matrix(q)
@@ -223,8 +257,8 @@ def test_gamma_and_kkt_give_the_same_accelerations_and_forces(seed):
         np.testing.assert_allclose(a_g, a_k, rtol=0, atol=1e-9 * max(1.0, np.abs(a_k).max()))
         np.testing.assert_allclose(l_g, l_k, rtol=0, atol=1e-9 * max(1.0, np.abs(l_k).max()))
         # the foot does not accelerate (eq. (7) differentiated) and eq. (2) holds with J^T lambda
-        jc = B.swing_foot_jacobian(q)
-        np.testing.assert_allclose(jc @ a_g + B.swing_foot_drift(q, v), [0, 0], atol=1e-9)
+        jc = BIPED.swing_foot_jacobian(q)
+        np.testing.assert_allclose(jc @ a_g + BIPED.swing_foot_drift(q, v), [0, 0], atol=1e-9)
         if not kw:
             lhs = BIPED.mass_matrix(q) @ a_g + BIPED.nonlinear_effects(q, v)
             np.testing.assert_allclose(lhs, tau + jc.T @ l_g, atol=1e-8)
@@ -236,7 +270,7 @@ def test_gamma_and_its_derivative(seed):
     gamma, gd = BIPED.closed_chain(q, v)
     qa_dot = v[[0, 1, 4]]
     np.testing.assert_allclose(gamma @ qa_dot, v, atol=1e-12)
-    np.testing.assert_allclose(B.swing_foot_jacobian(q) @ gamma, np.zeros((2, 3)), atol=1e-12)
+    np.testing.assert_allclose(BIPED.swing_foot_jacobian(q) @ gamma, np.zeros((2, 3)), atol=1e-12)
     eps = 1e-6  # Gammadot qda = d/dt Gamma(q(t)) qda along qd
     fd = (BIPED.closed_chain(q + eps * v, v)[0] - BIPED.closed_chain(q - eps * v, v)[0]) / (2 * eps)
     np.testing.assert_allclose(gd, fd @ qa_dot, atol=1e-6 * max(1.0, np.abs(gd).max()))
@@ -246,7 +280,7 @@ def test_front_leg_ik_reaches_the_target_on_the_knee_branch():
     q = B.STANDING + np.array([-0.1, 0.5, -0.2, -0.4, -0.2])
     for foot in ([0.1, 0.0], [-0.3, 0.05], [0.2, 0.2]):
         qn = BIPED.front_leg_ik(q, foot)
-        np.testing.assert_allclose(B.swing_foot(qn), foot, atol=1e-14)
+        np.testing.assert_allclose(BIPED.swing_foot(qn), foot, atol=1e-14)
         assert qn[3] < 0
         np.testing.assert_array_equal(qn[[0, 1, 4]], q[[0, 1, 4]])
     with pytest.raises(IKError, match=r"out of reach.*cos\(q4\)"):
@@ -270,13 +304,13 @@ def test_external_force_acts_as_jacobian_transpose(force):
 
     def trunk_com(x):
         th = B.trunk_angle(x)
-        return B.hip(x) + off * np.array([math.cos(th), math.sin(th)])
+        return BIPED.hip(x) + off * np.array([math.cos(th), math.sin(th)])
 
     qdd = BIPED.forward_dynamics(q, v0, g, loads=(B.PointForce("hip", force, (off, 0.0)),))
     np.testing.assert_allclose(m @ qdd, fd_jacobian(trunk_com, q).T @ f, atol=1e-6)
     # a later call with a load on another joint carries nothing over from this one
     qdd = BIPED.forward_dynamics(q, v0, g, loads=(B.PointForce("swing_foot", force),))
-    np.testing.assert_allclose(m @ qdd, B.swing_foot_jacobian(q).T @ f, atol=1e-9)
+    np.testing.assert_allclose(m @ qdd, BIPED.swing_foot_jacobian(q).T @ f, atol=1e-9)
 
 
 # ------------------------------------------------------------------------ input checks
@@ -284,9 +318,9 @@ def test_external_force_acts_as_jacobian_transpose(force):
 
 def test_bad_inputs_raise_package_errors():
     with pytest.raises(ShapeError, match=r"q must have shape \(5\), got \(4,\)"):
-        B.com(np.zeros(4))
+        BIPED.com(np.zeros(4))
     with pytest.raises(InvalidParameterError, match="finite"):
-        B.hip([0, 0, 0, np.nan, 0])
+        BIPED.hip([0, 0, 0, np.nan, 0])
     with pytest.raises(UnknownNameError, match=r"unknown frame 'toe'.*swing_foot"):
         BIPED.point("toe", B.STANDING)
     with pytest.raises(InvalidParameterError, match="trunk_mass must be > 0"):

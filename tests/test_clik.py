@@ -12,6 +12,8 @@ from wbc.sim import biped as B
 from wbc.sim import clik
 from wbc.sim.hybrid import HybridSimulator, SimState
 
+BIPED = B.Biped()
+
 # VLO-like targets: CoM above the stance foot, swing foot behind / below / ahead of it
 TARGETS = [
     ((0.0, 0.95), (1.1, 0.0), (-0.25, -0.90), math.pi / 2),
@@ -27,11 +29,11 @@ def test_initial_state_reaches_the_slip_state(com, com_vel, offset, trunk):
     q, v = clik.initial_state(
         com, com_vel, offset, trunk=trunk, trunk_rate=0.2, swing_velocity=swing_vel
     )
-    np.testing.assert_allclose(B.com(q), com, atol=1e-12)
-    np.testing.assert_allclose(B.swing_foot(q) - B.com(q), offset, atol=1e-12)
+    np.testing.assert_allclose(BIPED.com(q), com, atol=1e-12)
+    np.testing.assert_allclose(BIPED.swing_foot(q) - BIPED.com(q), offset, atol=1e-12)
     assert B.trunk_angle(q) == pytest.approx(trunk, abs=1e-12)
     assert q[1] > 0 and q[3] < 0  # knee branches
-    jg, jf = B.com_jacobian(q), B.swing_foot_jacobian(q)
+    jg, jf = BIPED.com_jacobian(q), BIPED.swing_foot_jacobian(q)
     np.testing.assert_allclose(jg @ v, com_vel, atol=1e-12)
     np.testing.assert_allclose((jf - jg) @ v, swing_vel, atol=1e-12)
     assert v[0] + v[1] + v[4] == pytest.approx(0.2, abs=1e-12)
@@ -39,7 +41,7 @@ def test_initial_state_reaches_the_slip_state(com, com_vel, offset, trunk):
 
 def test_default_velocities_and_a_simulator_start():
     q, v = clik.initial_state((0.0, 0.95), (1.1, 0.0), (-0.25, -0.9))
-    np.testing.assert_allclose(B.swing_foot_jacobian(q) @ v, [1.1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(BIPED.swing_foot_jacobian(q) @ v, [1.1, 0.0], atol=1e-12)
     assert v[0] + v[1] + v[4] == pytest.approx(0.0, abs=1e-12)
     # the state is a valid single-support start for the simulator
     state = HybridSimulator().reset(SimState(q=q, v=v, stance_foot=(2.0, 0.0)))

@@ -26,6 +26,7 @@ from wbc.sim.hybrid import (
     SimState,
     Terrain,
 )
+from wbc.sim.interface import takeoff_state
 from wbc.sim.loop import ClosedLoop
 
 BIPED = B.Biped()
@@ -45,7 +46,7 @@ def ds_state(dx: float = 0.1) -> np.ndarray:
 
 def static_torque(q: np.ndarray, lam) -> np.ndarray:
     """Torque holding the double-support robot at rest with front-foot force `lam`."""
-    return BIPED.gravity_torque(q) - B.swing_foot_jacobian(q).T @ np.asarray(lam, float)
+    return BIPED.gravity_torque(q) - BIPED.swing_foot_jacobian(q).T @ np.asarray(lam, float)
 
 
 def run(controller, state, t_final, config=None, **kw):
@@ -127,7 +128,7 @@ def test_double_support_drift_during_walking(stepping_log):
     assert len(touchdowns) == 2
     for e in touchdowns:
         rows = (log.t > e.t) & (log.mode == Mode.DOUBLE) & (log.step == e.details["step"])
-        feet = log.stance_foot[rows] + np.array([B.swing_foot(x) for x in log.q[rows]])
+        feet = log.stance_foot[rows] + np.array([BIPED.swing_foot(x) for x in log.q[rows]])
         assert rows.sum() > 500
         assert np.abs(feet - e.details["foot"]).max() < 1e-9
 
@@ -159,7 +160,7 @@ def test_touchdown_impact_and_requested_takeoff(stepping_log):
         # just after the impact the front foot is still (eq. (5))
         k = np.searchsorted(log.t, td.t)
         assert log.mode[k] == Mode.DOUBLE
-        np.testing.assert_allclose(B.swing_foot_jacobian(log.q[k]) @ log.v[k], 0, atol=1e-12)
+        np.testing.assert_allclose(BIPED.swing_foot_jacobian(log.q[k]) @ log.v[k], 0, atol=1e-12)
         # take-off relabels: the front foot becomes the stance foot, the CoM does not move
         assert to.t > td.t
         np.testing.assert_allclose(to.details["stance_foot"], d["foot"], atol=1e-15)
@@ -168,6 +169,32 @@ def test_touchdown_impact_and_requested_takeoff(stepping_log):
         np.testing.assert_allclose(log.stance_foot[j], d["foot"], atol=1e-15)
         assert np.abs(np.diff(log.com[j - 2 : j + 2], axis=0)).max() < 1e-3  # continuous
     assert log.step[-1] == 2
+
+
+def test_stance_leg_and_takeoff_state_are_the_plants():
+    """The plant flips `SimState.stance_leg` at every take-off, not at a touchdown; the
+    state it switches to at a requested take-off is `takeoff_state` of the measurement."""
+    sim, control = HybridSimulator(), SteppingPD()
+    s = sim.reset(SimState(q=WALK_POSTURE, v=ZERO, stance_leg=1))
+    assert s.stance_leg == 1 and s.swing_leg == 0
+    legs, requested = [1], 0
+    while sim.outcome is None and s.t < 1.2:
+        out = control(s.t, s)
+        kinds = {e.kind for e in sim.step(out)}
+        after = sim.state
+        assert (after.stance_leg != s.stance_leg) == (EventKind.TAKEOFF in kinds)
+        if out.request_takeoff and s.mode is Mode.DOUBLE:
+            expected, requested = takeoff_state(s), requested + 1
+            log = sim.log  # its last row: the sample, just after the relabelling
+            np.testing.assert_array_equal(log.q[-1], expected.q)
+            np.testing.assert_array_equal(log.v[-1], expected.v)
+            np.testing.assert_array_equal(log.stance_foot[-1], expected.stance_foot)
+            assert after.stance_leg == expected.stance_leg and expected.mode is Mode.SINGLE
+        legs.append(after.stance_leg)
+        s = after
+    assert requested == 2 and legs[-1] == 1  # two take-offs: the labels are back
+    with pytest.raises(InvalidParameterError, match="stance_leg"):
+        sim.reset(SimState(q=WALK_POSTURE, v=ZERO, stance_leg=2))
 
 
 def test_impact_loss_matches_eq6_at_the_event():
@@ -195,7 +222,7 @@ def test_touchdown_is_located_precisely():
         return np.concatenate([x[5:], BIPED.forward_dynamics(x[:5], x[5:], tau)])
 
     def height(t, x):
-        return B.swing_foot(x[:5])[1]
+        return BIPED.swing_foot(x[:5])[1]
 
     height.terminal, height.direction = True, -1
     x0 = np.concatenate([HOLD_POSTURE, ZERO])
@@ -222,7 +249,7 @@ def inside_a_step(t: float, period: float = 1e-4) -> bool:
 def test_forced_takeoff_keeps_the_physical_joint_torques():
     """The torque held after a plant-forced take-off is the old one in the relabelled
     coordinates, without the lifted ankle's torque: the same joint power."""
-    from wbc.sim.biped import RELABEL_MATRIX
+    from wbc.sim.interface import RELABEL_MATRIX
 
     q = ds_state()
     v = BIPED.closed_chain(q, ZERO)[0] @ np.array([0.0, 0.0, -2.0])
@@ -232,9 +259,9 @@ def test_forced_takeoff_keeps_the_physical_joint_torques():
     while not any(e.kind is EventKind.TAKEOFF for e in sim.step(tau)):
         assert sim.outcome is None and sim.state.t < 0.05
     held = np.concatenate(([0.0], tau[1:]))
-    np.testing.assert_allclose(sim._tau, RELABEL_MATRIX.T @ held, atol=1e-12)
+    np.testing.assert_allclose(sim.tau, RELABEL_MATRIX.T @ held, atol=1e-12)
     v_old = RELABEL_MATRIX @ sim.state.v  # R = R^-1
-    assert sim._tau @ sim.state.v == pytest.approx(held @ v_old, rel=1e-12, abs=1e-9)
+    assert sim.tau @ sim.state.v == pytest.approx(held @ v_old, rel=1e-12, abs=1e-9)
 
 
 class PushDownAfterTakeoff:
@@ -246,7 +273,7 @@ class PushDownAfterTakeoff:
 
     def __call__(self, t, s):
         if s.mode is Mode.SINGLE:
-            return BIPED.gravity_torque(s.q) + B.swing_foot_jacobian(s.q).T @ [0.0, -50.0]
+            return BIPED.gravity_torque(s.q) + BIPED.swing_foot_jacobian(s.q).T @ [0.0, -50.0]
         return self.tau
 
 
@@ -256,7 +283,7 @@ def test_a_lifted_foot_pushed_down_lands_again(recontact):
     same coordinates up to the impact), no new step; off, the run ends."""
     q = ds_state(0.6)  # the front foot 0.17 m ahead of the rear (base) foot
     v = BIPED.closed_chain(q, ZERO)[0] @ np.array([0.0, 0.0, -2.0])
-    rear, front = np.zeros(2), B.swing_foot(q)
+    rear, front = np.zeros(2), BIPED.swing_foot(q)
     sim = HybridSimulator(BIPED, config=SimConfig(recontact=recontact))
     sim.reset(SimState(q=q, v=v, mode=Mode.DOUBLE))
     control = PushDownAfterTakeoff(q)
@@ -270,16 +297,17 @@ def test_a_lifted_foot_pushed_down_lands_again(recontact):
     kinds = [e.kind for e in events if e.kind is not EventKind.FRICTION_VIOLATION]
     assert kinds[0] is EventKind.TAKEOFF
     if not recontact:
-        assert sim.outcome is Outcome.FOOT_BELOW_GROUND
+        assert sim.outcome is Outcome.FOOT_BELOW_GROUND and sim.state.stance_leg == 1
         return
     assert sim.outcome is None and kinds[-1] is EventKind.RECONTACT
     (rc,) = [e for e in events if e.kind is EventKind.RECONTACT]
     s = sim.state
     assert s.mode is Mode.DOUBLE and s.step == 0
+    assert s.stance_leg == 0  # flipped at the take-off, back at the re-contact
     np.testing.assert_allclose(s.stance_foot, rear, atol=2e-6)
     np.testing.assert_allclose(s.front_foot, front, atol=1e-12)
-    np.testing.assert_allclose(B.swing_foot(s.q), front - s.stance_foot, atol=1e-12)
-    np.testing.assert_allclose(B.swing_foot_jacobian(s.q) @ s.v, 0.0, atol=1e-12)
+    np.testing.assert_allclose(BIPED.swing_foot(s.q), front - s.stance_foot, atol=1e-12)
+    np.testing.assert_allclose(BIPED.swing_foot_jacobian(s.q) @ s.v, 0.0, atol=1e-12)
     assert rc.details["foot_velocity"][1] < 0.0  # it was moving down
     assert 0.0 <= rc.details["energy_loss"] < 1.0
     ke0, ke1 = rc.details["kinetic_before"], rc.details["kinetic_after"]
@@ -288,7 +316,7 @@ def test_a_lifted_foot_pushed_down_lands_again(recontact):
 
 
 def test_forced_takeoff_when_the_rear_foot_would_pull():
-    front = B.swing_foot(ds_state())
+    front = BIPED.swing_foot(ds_state())
     log = tipping()
     to = log.events_of(EventKind.TAKEOFF)[0]
     assert to.details["reason"] == "stance normal force"
@@ -327,7 +355,7 @@ def test_touchdown_is_armed_only_after_clearance():
 
         def controller(t, s):
             z = height * math.sin(math.pi * t / 0.2)
-            q_ref = BIPED.front_leg_ik(q, B.swing_foot(q) + np.array([0.0, z]))
+            q_ref = BIPED.front_leg_ik(q, BIPED.swing_foot(q) + np.array([0.0, z]))
             return ctl.torque(s.q, s.v, q_ref)
 
         return run(controller, SimState(q=q, v=ZERO), 0.3, config)
@@ -409,7 +437,7 @@ def test_push_starting_between_samples_can_end_a_strict_run():
 
 def test_fall_guard():
     target = HOLD_POSTURE + np.array([-0.3, 0.6, 0.0, -1.2, 0.0])  # crouch, swing foot up
-    assert B.com(HOLD_POSTURE)[1] > 1.0 and B.com(target)[1] < 0.95
+    assert BIPED.com(HOLD_POSTURE)[1] > 1.0 and BIPED.com(target)[1] < 0.95
     log = run(HoldPD(target), SimState(q=HOLD_POSTURE, v=ZERO), 1.0, SimConfig(fall_height=0.95))
     assert log.outcome is Outcome.FALL
     assert log.com[-1, 1] == pytest.approx(0.95, abs=1e-9)
@@ -428,10 +456,10 @@ def test_foot_below_ground_and_riser():
     # the unarmed swing foot (on the ground at the start) is pushed into it; as it is
     # behind the stance foot, that is a re-contact unless they are switched off
     q = ds_state()
-    push = static_torque(q, [0.0, 0.0]) + B.swing_foot_jacobian(q).T @ [0.0, -50.0]
+    push = static_torque(q, [0.0, 0.0]) + BIPED.swing_foot_jacobian(q).T @ [0.0, -50.0]
     log = run(lambda t, s: push, SimState(q=q, v=ZERO), 0.1, SimConfig(recontact=False))
     assert log.outcome is Outcome.FOOT_BELOW_GROUND
-    assert B.swing_foot(log.q[-1])[1] == pytest.approx(-1e-6, abs=1e-10)
+    assert BIPED.swing_foot(log.q[-1])[1] == pytest.approx(-1e-6, abs=1e-10)
     # a step 10 cm high just before the landing point: the descending foot hits its riser
     riser = Terrain(edges=(0.1,), heights=(0.0, 0.1))
     log = run(SteppingPD(), SimState(q=WALK_POSTURE, v=ZERO), 1.0, terrain=riser)
@@ -463,7 +491,7 @@ def test_steps_up_and_down():
         # world CoM = stance foot + model CoM, continuous across the relabel
         k = np.searchsorted(log.t, log.events_of(EventKind.TAKEOFF)[1].t)
         assert abs(log.com[k, 1] - log.com[k - 1, 1]) < 1e-3
-        np.testing.assert_allclose(log.com[k], log.stance_foot[k] + B.com(log.q[k]), atol=1e-14)
+        np.testing.assert_allclose(log.com[k], log.stance_foot[k] + BIPED.com(log.q[k]), atol=1e-14)
 
 
 def test_external_force_sign_and_window():
@@ -481,7 +509,7 @@ def test_external_force_sign_and_window():
     k = 2  # t = 2e-4, inside the window
     q, v = log.q[k], log.v[k]
     qdd = BIPED.forward_dynamics(q, v, tau, loads=(push.load,))
-    a_com = B.com_jacobian(q) @ qdd + B.com_drift(q, v)
+    a_com = BIPED.com_jacobian(q) @ qdd + BIPED.com_drift(q, v)
     np.testing.assert_allclose(log.stance_force[k], BIPED.mass * a_com + [0, MG] - f, atol=1e-8)
     assert abs(log.stance_force[k, 0] + f[0]) > 1.0  # the push moves the robot at once
 
@@ -548,8 +576,8 @@ def test_log_can_be_thinned_bounded_or_switched_off(stepping_log):
     # the ring drops whole chunks once they hold only rows older than the last max_rows
     log = SimLog(chunk=4, max_rows=6)
     for i in range(23):
-        log._row()[:] = i
-    assert len(log) == 6 and len(log._full) <= 2
+        log.append(*(float(i) if w == 1 else np.full(w, float(i)) for w in SimLog.WIDTHS))
+    assert len(log) == 6 and log.capacity <= 3 * 4  # two full chunks and the current one
     np.testing.assert_array_equal(log.t, np.arange(17, 23))
     for bad in ({"record": 0}, {"record": "some"}, {"record": True}, {"max_rows": 0}):
         with pytest.raises(InvalidParameterError, match=next(iter(bad))):

@@ -14,7 +14,7 @@ from wbc.cli import main
 from wbc.exceptions import InvalidParameterError, UnknownNameError, WbcError
 from wbc.sim.biped import BipedParams
 from wbc.sim.disturbances import ControlDelay, SensorNoise
-from wbc.sim.hybrid import ControlOutput, SimState
+from wbc.sim.interface import ControlOutput, Mode, SimState, relabel_torque
 from wbc.tasks.walking import WalkingController, WalkingParams
 
 
@@ -112,11 +112,18 @@ def test_control_delay_maps_torques_across_a_takeoff_and_a_recontact():
     """A delayed torque acts on the physical joints: computed before a take-off and
     applied after it, it is expressed in the relabelled coordinates (`relabel_torque`);
     one computed with the take-off request already is; after a take-off and a re-contact
-    (two relabellings) the coordinates are the old ones again."""
-    from wbc.sim.biped import relabel_torque
-    from wbc.sim.hybrid import Mode
+    (two relabellings) the coordinates are the old ones again. The labelling is the
+    measured stance leg, which the plant flips at every take-off and re-contact."""
 
-    # (mode, step) per call: double support, take-off, re-contact, take-off again
+    def states(modes):
+        leg, out = 0, []
+        for i, m in enumerate(modes):
+            if i and m is not modes[i - 1]:  # a take-off or a re-contact (no step here)
+                leg = 1 - leg
+            out.append(SimState(np.zeros(5), np.zeros(5), 1e-4 * i, m, step=1, stance_leg=leg))
+        return out
+
+    # mode per call: double support, take-off, re-contact, take-off again
     modes = [Mode.DOUBLE] * 3 + [Mode.SINGLE] * 2 + [Mode.DOUBLE] * 2 + [Mode.SINGLE] * 3
     requests = {2, 6}  # the controller asks for the take-off on these calls
 
@@ -125,10 +132,7 @@ def test_control_delay_maps_torques_across_a_takeoff_and_a_recontact():
         return ControlOutput(tau=np.arange(5.0) + 10 * i, request_takeoff=i in requests)
 
     delayed = ControlDelay(inner, 2)
-    applied = [
-        delayed(1e-4 * i, SimState(q=np.zeros(5), v=np.zeros(5), t=1e-4 * i, mode=m, step=1))
-        for i, m in enumerate(modes)
-    ]
+    applied = [delayed(s.t, s) for s in states(modes)]
     raw = [np.arange(5.0) + 10 * i for i in range(len(modes))]
     expected = {
         3: relabel_torque(raw[1]),  # computed in double support, applied after take-off
@@ -144,10 +148,7 @@ def test_control_delay_maps_torques_across_a_takeoff_and_a_recontact():
     np.testing.assert_allclose(applied[2].tau, raw[0])  # no relabelling in between
     # a take-off and a re-contact in between: the coordinates are the same again
     twice = ControlDelay(inner, 3)
-    out = [
-        twice(1e-4 * i, SimState(q=np.zeros(5), v=np.zeros(5), t=1e-4 * i, mode=m, step=1))
-        for i, m in enumerate([Mode.DOUBLE, Mode.DOUBLE, Mode.SINGLE, Mode.DOUBLE, Mode.DOUBLE])
-    ]
+    out = [twice(s.t, s) for s in states([Mode.DOUBLE] * 2 + [Mode.SINGLE] + [Mode.DOUBLE] * 2)]
     np.testing.assert_allclose(out[4].tau, raw[1])
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -54,6 +55,16 @@ def test_initial_state_matches_the_slip_vlo(gait):
     assert np.linalg.norm(st.com_vel[[0, 2]]) == pytest.approx(gait.speed, rel=1e-9)
     e, J, _ = c.swing.residual(st)
     assert np.abs(e).max() < 1e-9 and np.abs(J @ st.v).max() < 1e-9  # xi = 0, xi_dot = 0
+
+
+def test_controller_labels_legs_by_the_measured_stance_leg(gait):
+    """The per-leg log follows `SimState.stance_leg` (the plant's), not its own count."""
+    c = WalkingController(gait=gait)
+    s0 = initial_state(c)
+    for leg in (1, 0):
+        out = c(0.0, replace(s0, stance_leg=leg))
+        force = c.log.leg_force[-1]
+        assert force[leg] > 0.0 and force[1 - leg] == 0.0 and not out.request_takeoff
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -168,7 +168,6 @@ class LiveSession:
         self.notice = ""  #: last message for the user (solver switch, rejected setting...)
         self.ended: str | None = None  #: why the run stopped
         self.error: str | None = None  #: the error that stopped it, if it is one
-        self.leg = 0  #: physical leg that is the stance leg
         self._pending_steps = 0
         self._debt = 0.0  # simulated time owed to the wall clock [s]
         self._start()
@@ -239,9 +238,7 @@ class LiveSession:
         try:
             events = self.loop.tick()
             for e in events:
-                if e.kind in (EventKind.TAKEOFF, EventKind.RECONTACT):
-                    self.leg = 1 - self.leg  # a take-off, and its undoing, swap the legs
-                elif e.kind is EventKind.TOUCHDOWN and self._solver_pending():
+                if e.kind is EventKind.TOUCHDOWN and self._solver_pending():
                     self._switch_solver()
                 elif e.kind is EventKind.END:
                     self.ended = _why(e)
@@ -305,7 +302,7 @@ class LiveSession:
             v=s.v,
             stance_foot=stance,
             front_foot=None if s.front_foot is None else np.asarray(s.front_foot),
-            leg=self.leg,
+            leg=s.stance_leg,
             com=com,
             com_vel=com_vel,
             trunk_rate=float(s.v[0] + s.v[1] + s.v[4]),
@@ -378,7 +375,7 @@ class LiveSession:
         """A new run: the factory's controller from its initial state, or the error."""
         self.sim.set_forces(())
         self.controller = self.loop = None
-        self.leg, self._debt, self.ended, self.error = 0, 0.0, None, None
+        self._debt, self.ended, self.error = 0.0, None, None
         try:
             controller = self._factory(self.settings)
             controller.set_params(self.settings.walking_params())

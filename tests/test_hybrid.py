@@ -627,3 +627,26 @@ def test_example_runs(capsys):
     namespace["main"](["--duration", "0.5"])
     out = capsys.readouterr().out
     assert "touchdown #1" in out and "balance error" in out
+
+
+@pytest.mark.parametrize("mu", [0.8, 1.2])
+def test_strict_friction_guard_uses_mu(mu):
+    """The strict guard stops exactly where |f_x| = mu f_z, for mu other than 1: a guard
+    that ignores mu (or uses 1/mu) stops early at 1.2 and late at 0.8."""
+    log = tipping(SimConfig(strict_friction=True, mu=mu))
+    assert log.outcome is Outcome.FRICTION_VIOLATION and inside_a_step(log.t[-1])
+    fx, fz = log.stance_force[-1]
+    assert fz > 0 and abs(fx) / fz == pytest.approx(mu, rel=1e-6)
+    # the ratio |f_x|/f_z rises as the rear foot unloads: mu = 1 is reached between
+    t_one = tipping(SimConfig(strict_friction=True)).t[-1]
+    assert (log.t[-1] > t_one) == (mu > 1.0)
+
+
+def test_strict_friction_with_mu_holds_inside_the_cone():
+    q = ds_state()
+    state = SimState(q=q, v=ZERO, mode=Mode.DOUBLE)
+    tau = static_torque(q, (400.0, 300.0))  # front foot at |f_x|/f_z = 1.33
+    strict = SimConfig(strict_friction=True, mu=1.4)
+    assert run(lambda t, s: tau, state, 0.01, strict).outcome is Outcome.OK
+    log = run(lambda t, s: tau, state, 0.01, SimConfig(strict_friction=True, mu=1.3))
+    assert log.outcome is Outcome.FRICTION_VIOLATION and log.t[-1] == 0.0

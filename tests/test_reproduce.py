@@ -1,4 +1,4 @@
-"""Tests of `wbc reproduce` (wbc/apps/reproduce.py, wbc/commands/reproduce.py)."""
+"""Tests of `wbc reproduce` (wbc/apps/reproduce/, wbc/commands/reproduce.py)."""
 
 from __future__ import annotations
 
@@ -96,14 +96,16 @@ def test_cli_help_states_the_default_steps():
 
 
 def test_a_run_that_raises_is_reported(monkeypatch, tmp_path):
-    real = R.walk
+    from wbc.apps.reproduce import runs
+
+    real = runs.walk
 
     def walk(params, steps, **kw):
         if params.solver == "nullspace":
             raise RuntimeError("boom")
         return real(params, steps, **kw)
 
-    monkeypatch.setattr(R, "walk", walk)
+    monkeypatch.setattr(runs, "walk", walk)
     lines = []
     study = R.reproduce(
         tmp_path,

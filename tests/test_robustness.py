@@ -1,4 +1,4 @@
-"""Tests of the robustness study (wbc/apps/robustness.py, wbc/commands/robustness.py) and
+"""Tests of the robustness study (wbc/apps/robustness/, wbc/commands/robustness.py) and
 the controller wrappers (sim/disturbances.py). The study itself is never run here."""
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from wbc.apps import robustness as R
+from wbc.apps.robustness import runs
 from wbc.cli import main
 from wbc.exceptions import InvalidParameterError, UnknownNameError, WbcError
 from wbc.sim.biped import BipedParams
@@ -232,7 +233,7 @@ def _fake_study() -> R.Study:
     }
     study = R.Study(R.QUICK, res, wall_time=12.0)
     for r in study.results.values():
-        R._fill_shifts(r)
+        runs._fill_shifts(r)
     return study
 
 
@@ -251,7 +252,7 @@ def test_report_json_and_figures(tmp_path):
 
 
 def test_drift_compares_first_and_last_windows():
-    steps = [{k: float(i) for k in R._STEP_KEYS} for i in range(12)]
+    steps = [{k: float(i) for k in runs._STEP_KEYS} for i in range(12)]
     d = R.drift({"outcome": "ok", "steps_completed": 13, "steps": steps}, window=50)
     assert d["window"] == 4
     assert d["vlo_z"]["first"] == 1.5 and d["vlo_z"]["last"] == 9.5 and d["vlo_z"]["change"] == 8
@@ -294,8 +295,6 @@ def test_example_runs_briefly(tmp_path, capsys):
 def test_cli_plan_options_reach_the_plan_and_are_checked(capsys):
     import argparse
 
-    from wbc.commands.robustness import _plan_changes
-
     ns = argparse.Namespace(
         steps="12",
         phases=["mid_ss"],
@@ -304,7 +303,7 @@ def test_cli_plan_options_reach_the_plan_and_are_checked(capsys):
         delays=["1", "3"],
         terrain=None,
     )
-    changes = _plan_changes(ns)
+    changes = R.plan_changes(ns)
     assert changes == {
         "steps": 12,
         "phases": ("mid_ss",),
@@ -314,7 +313,7 @@ def test_cli_plan_options_reach_the_plan_and_are_checked(capsys):
     }
     R.StudyPlan(**changes)  # a valid plan
     with pytest.raises(InvalidParameterError, match="--steps must be a whole number"):
-        _plan_changes(argparse.Namespace(**{**vars(ns), "steps": "2.5"}))
+        R.plan_changes(argparse.Namespace(**{**vars(ns), "steps": "2.5"}))
     assert main(["robustness", "--phases", "sideways", "--solver", "fl"]) == 2
     assert "sideways" in capsys.readouterr().err
     assert main(["robustness", "--fields", "wing_mass", "--solver", "fl"]) == 2

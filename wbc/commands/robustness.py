@@ -88,36 +88,10 @@ def run(args: argparse.Namespace) -> int:
     if args.ground_tolerance is not None:
         tol = checks.positive("--ground-tolerance", args.ground_tolerance, "[m]")
         plan = replace(plan, ground_tolerance=tol)
-    plan = replace(plan, **_plan_changes(args))
+    plan = replace(plan, **R.plan_changes(args))
     study = R.study(solvers, plan, sections=args.sections or R.SECTIONS, jobs=int(jobs))
     if out:
         print(f"[robustness] wrote {R.write(study, out)}", file=sys.stderr)
     print(json.dumps(R.to_json(study), indent=1) if args.json else R.markdown(study))
     return 0
 
-
-def _plan_changes(args: argparse.Namespace) -> dict:
-    """The `StudyPlan` fields given on the command line (validated by the plan)."""
-    from wbc import checks
-    from wbc.exceptions import InvalidParameterError
-
-    def count(name: str, text: str) -> int:
-        value = checks.positive(name, text)
-        if value != int(value):
-            raise InvalidParameterError(f"{name} must be a whole number, got {text!r}")
-        return int(value)
-
-    changes: dict = {}
-    if args.steps is not None:
-        changes["steps"] = count("--steps", args.steps)
-    if args.phases:
-        changes["phases"] = tuple(args.phases)
-    if args.fields:
-        changes["mismatch"] = tuple(args.fields)
-    if args.levels:
-        changes["levels"] = tuple(checks.finite("--levels", x) for x in args.levels)
-    if args.delays:
-        changes["delays"] = tuple(count("--delays", x) for x in args.delays)
-    if args.terrain:
-        changes["terrain"] = tuple(checks.finite("--terrain", x) for x in args.terrain)
-    return changes

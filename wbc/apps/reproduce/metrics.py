@@ -1,0 +1,104 @@
+"""Numbers of the paper reproduction computed from a walking run: the converged gait,
+contact-force violations, the SLIP energy across touchdowns and its rate, and the
+CoM height's deviation from the SLIP."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wbc.apps.walk import WalkResult
+from wbc.sim.hybrid import EventKind
+from wbc.sim.slip import SlipResult
+
+#: contact-force violations up to this are round-off, not physics [N]
+FORCE_TOL = 1.0
+#: steps averaged for the converged gait (fixed point, step length, speed)
+LAST = 5
+
+
+def mean_gait(result: WalkResult, last: int = LAST) -> dict[str, float]:
+    """Step length [m], step time [s] and speed [m/s] averaged over the last steps."""
+    tail = result.steps[-last:]
+    if not tail:
+        return {"step_length": math.nan, "step_time": math.nan, "speed": math.nan}
+    return {
+        "step_length": float(np.mean([s.step_length for s in tail])),
+        "step_time": float(np.mean([s.step_time for s in tail])),
+        "speed": float(np.mean([s.step_length / s.step_time for s in tail])),
+    }
+
+
+def violations(
+    result: WalkResult,
+    kind: EventKind = EventKind.UNILATERAL_VIOLATION,
+    tol: float = FORCE_TOL,
+    held: bool = False,
+) -> tuple[float, float]:
+    """Duration [s] and peak [N] of the plant's violation episodes of one kind.
+
+    Uses the plant's own episodes (`wbc.sim.hybrid.EventKind`): a pulling contact
+    (UNILATERAL_VIOLATION, peak = the pull) or a force outside the friction cone
+    (FRICTION_VIOLATION, peak = the excess). Episodes whose peak is at most `tol`
+    [N] are round-off of the constrained solve and are left out. So are (unless
+    `held`, which selects only them) the one-sample episodes of a touchdown's control
+    period: its torque was computed for single support and is held (zero-order hold)
+    after the impact, before the controller sees the new contact.
+    """
+    log = result.log
+    dt = log.meta.get("config", {}).get("control_period") or float(np.median(np.diff(log.t)))
+    touchdowns = [e.t for e in log.events_of(EventKind.TOUCHDOWN)]
+
+    def in_touchdown_period(e) -> bool:
+        return int(e.details["samples"]) == 1 and any(0.0 <= e.t - t < dt for t in touchdowns)
+
+    episodes = [
+        e for e in log.events_of(kind) if e.details["peak"] > tol and in_touchdown_period(e) == held
+    ]
+    peak = max((float(e.details["peak"]) for e in episodes), default=0.0)
+    return dt * sum(int(e.details["samples"]) for e in episodes), peak
+
+
+def _touchdown_rows(result: WalkResult) -> list[int]:
+    t = result.controller_log["t"]
+    rows = [int(np.searchsorted(t, e.t)) for e in result.log.events_of(EventKind.TOUCHDOWN)]
+    return [j for j in rows if 2 <= j < len(t) - 1]
+
+
+def energy_jumps(result: WalkResult) -> np.ndarray:
+    """Change of the SLIP energy of the CoM state across each touchdown [J].
+
+    The impulse changes the CoM velocity, so this differs from the robot's
+    kinetic-energy loss of eq. (6) (`StepMetrics.impact_energy_loss`).
+    """
+    e = result.controller_log["slip_energy"]
+    return np.array([e[j + 1] - e[j - 2] for j in _touchdown_rows(result)])
+
+
+def energy_rate(result: WalkResult, guard: float = 2e-3) -> float:
+    """Least-squares rate k of dE/dt = k (E_d - E) away from contact events [1/s].
+
+    Eq. (15) makes it k_E when the CoM follows the template exactly; `guard` [s]
+    around each touchdown and take-off is left out (the jumps of the impacts).
+    """
+    c, p = result.controller_log, result.params
+    t, e = c["t"], c["slip_energy"]
+    if len(t) < 3:
+        return math.nan
+    err = (p.E_d if p.E_d is not None else result.gait.params.E) - e
+    rate = np.gradient(e, t)
+    keep = np.ones(len(t), dtype=bool)
+    for ev in result.log.events:
+        if ev.kind in (EventKind.TOUCHDOWN, EventKind.TAKEOFF):
+            keep &= np.abs(t - ev.t) > guard
+    den = float(err[keep] @ err[keep])
+    return float(rate[keep] @ err[keep]) / den if den > 0 else math.nan
+
+
+def height_deviation(result: WalkResult, slip: SlipResult) -> tuple[float, float]:
+    """RMS and max of |z - z_SLIP| at equal times over the run [m]."""
+    t, z = result.log.t, result.log.com[:, 1]
+    inside = t <= slip.t[-1]
+    dz = z[inside] - np.interp(t[inside], slip.t, slip.x[:, 1])
+    return float(np.sqrt(np.mean(dz**2))), float(np.max(np.abs(dz)))

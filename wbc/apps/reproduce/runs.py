@@ -1,0 +1,104 @@
+"""The runs of the paper reproduction: the plan (each solver, then the energy study),
+one run in a worker process, and collecting its result or its error."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from wbc import checks
+from wbc.apps.walk import WalkResult, walk
+from wbc.exceptions import InvalidParameterError, UnknownNameError
+from wbc.tasks.walking import SOLVER_NAMES, SlipGait, WalkingParams
+
+#: steps per run by default: with 20, fl, wqp and hqp converge on the VLO section within
+#: the run (15 left them settling, nullspace not yet converging); 4.2 min on 2 idle
+#: cores (2026-12-18), 10.5 min when the cores were shared with other jobs
+DEFAULT_STEPS = 20
+#: energy gains of the Fig. 11/12 study [1/s] (module docstring)
+ENERGY_GAINS = (0.0, 2.0, 10.0)
+#: the solvers of the paper's energy study (Fig. 11: fl, Fig. 12: nullspace)
+ENERGY_SOLVERS = ("fl", "nullspace")
+#: relative cost per step, to start the slow runs first (measured, 2 cores)
+_COST = {"wqp": 3.0, "hqp": 2.0, "nullspace": 1.5, "fl": 1.0}
+
+
+@dataclass
+class Run:
+    """One closed-loop run of the study: its settings and, once done, its result.
+
+    Attributes:
+        name: file-name key (``fl``, ``fl_kE2``, ...).
+        params: the controller settings.
+        result: the finished run (None if it raised).
+        error: the exception text of a run that raised.
+    """
+
+    name: str
+    params: WalkingParams
+    result: WalkResult | None = None
+    error: str | None = None
+    summary: dict = field(default_factory=dict)
+
+    @property
+    def outcome(self) -> str:
+        if self.result is None:
+            return f"error ({self.error})" if self.error else "not run"
+        return _outcome(self.result)
+
+
+def plan(
+    solvers: Sequence[str], energy_gains: Sequence[float], base: WalkingParams | None = None
+) -> list[Run]:
+    """The runs of the study: each solver at base.k_E, then the energy study.
+
+    Raises:
+        UnknownNameError: an unknown solver; InvalidParameterError: a bad gain or no
+            solver.
+    """
+    base = base or WalkingParams()
+    if not solvers:
+        raise InvalidParameterError("solvers must name at least one of " + ", ".join(SOLVER_NAMES))
+    for s in solvers:
+        if s not in SOLVER_NAMES:
+            raise UnknownNameError("solver", s, SOLVER_NAMES)
+    runs = [Run(s, base.with_solver(s)) for s in dict.fromkeys(solvers)]
+    for s in (s for s in ENERGY_SOLVERS if s in solvers):
+        for k in dict.fromkeys(checks.nonnegative("energy gain", k, "[1/s]") for k in energy_gains):
+            if k != base.k_E:
+                runs.append(Run(f"{s}_kE{k:g}", base.with_solver(s, k_E=k)))
+    return runs
+
+
+def _walk(name: str, params: WalkingParams, steps: int, gait: SlipGait, lines: bool) -> WalkResult:
+    """One run (in a worker process); its per-step lines go to stderr, tagged by name."""
+
+    def say(line: str) -> None:
+        if lines:
+            print(f"[{name}] " + line.removeprefix(f"[{params.solver}] "), file=sys.stderr)
+
+    return walk(params, steps, gait=gait, progress=say)
+
+
+def _outcome(result: WalkResult) -> str:
+    return result.outcome.value if result.outcome is not None else "running"
+
+
+def _touchdowns(result: WalkResult) -> str:
+    n = result.steps_completed
+    return f"{n} touchdown" + "s" * (n != 1)
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def _collect(run: Run, result: Callable[[], WalkResult]) -> None:
+    """Store a run's result, or its exception: one failing run must not end the study."""
+    try:
+        done = result()
+        run.summary = done.summary()
+        run.result = done
+    except Exception as exc:  # reported in the table, never hidden
+        run.error = f"{type(exc).__name__}: {exc}"

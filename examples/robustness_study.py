@@ -22,12 +22,13 @@ import argparse
 from pathlib import Path
 
 from wbc.apps import robustness as R
+from wbc.tasks.walking import SOLVER_NAMES
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the study (or the soak test) and print the report; returns 0."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--solver", nargs="+", default=["fl", "nullspace", "wqp", "hqp"])
+    parser.add_argument("--solver", nargs="+", default=list(SOLVER_NAMES), help="solvers to study")
     parser.add_argument("--quick", action="store_true", help="the coarse plan (QUICK)")
     parser.add_argument("--sections", nargs="+", default=list(R.SECTIONS), choices=R.SECTIONS)
     parser.add_argument("--jobs", type=int, default=2, help="worker processes")

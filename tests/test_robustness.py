@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from wbc.apps import robustness as R
-from wbc.apps.robustness import runs
 from wbc.cli import main
 from wbc.exceptions import InvalidParameterError, UnknownNameError, WbcError
 from wbc.sim.biped import BipedParams
@@ -181,6 +181,43 @@ def test_model_gait_keeps_the_motion_and_satisfies_the_controller(gait):
     WalkingController(WalkingParams(), gait=g, biped=model)  # does not raise
 
 
+def test_planned_pushes_need_the_touchdowns_after_the_window():
+    nominal = {
+        "outcome": "ok",
+        "steps_completed": 3,
+        "touchdowns": [(0.15, 0.53), (0.6, 1.07), (1.05, 1.6)],
+        "takeoffs": [0.3, 0.74],
+    }
+    plan = R.StudyPlan(phases=("mid_ss",), directions=(1,), after=1)
+    (search,), skipped = R.planned_pushes(nominal, plan)
+    assert skipped == []
+    # the window [0.4, 0.5] s ends after one touchdown: 1 + after are required
+    assert (search.t_start, search.direction, search.required) == (pytest.approx(0.4), 1, 2)
+    assert search.entry == {
+        "phase": "mid_ss",
+        "direction": "forward",
+        "t_start": search.t_start,
+        "required": 2,
+    }
+    searches, (note,) = R.planned_pushes(nominal, replace(plan, after=10))
+    assert searches == [] and note["note"] == "the unpushed run makes < 11 touchdowns"
+
+
+def test_planned_runs_follow_the_plan(gait):
+    plan = replace(R.QUICK, ground_tolerance=1e-5)
+    runs = R.planned_runs("fl", plan, R.SECTIONS, gait)
+    assert [(s, R.ENTRY_KEYS[s](e)) for s, e, _ in runs] == [
+        ("mismatch", ("trunk_mass", "-20%")),
+        ("mismatch", ("trunk_mass", "+20%")),
+        ("noise", ("0.01", "0.1")),
+        ("delay", ("5",)),
+        ("terrain", ("-2",)),
+        ("terrain", ("+2",)),
+    ]
+    assert all(c.ground_tolerance == 1e-5 and e["required"] == c.steps for _, e, c in runs)
+    assert runs[3][2] == R.Case("fl", 2, delay=5, ground_tolerance=1e-5)
+
+
 def test_plan_and_study_reject_bad_names():
     with pytest.raises(UnknownNameError):
         R.StudyPlan(phases=("swing",))
@@ -233,26 +270,64 @@ def _fake_study() -> R.Study:
     }
     study = R.Study(R.QUICK, res, wall_time=12.0)
     for r in study.results.values():
-        runs._fill_shifts(r)
+        R.fill_shifts(r)
     return study
 
 
-def test_report_json_and_figures(tmp_path):
+def test_report_and_json():
     study = _fake_study()
     text = R.markdown(study)
     assert "| mid_ss | forward | 20.0 (falls at 30.0) | 20.0 (falls at 30.0) |" in text
     assert "| trunk_mass | +20% | 3/3, +0.0 mm, +0.0 mrad |" in text
     assert "| 5 | 1/3 fall | 1/3 fall |" in text
+    for section, table in R.SECTION_TABLES.items():
+        assert f"| {' | '.join(table.columns)} | fl | wqp |" in text, section
     obj = R.to_json(study)
     assert set(obj) == {"fl", "wqp"} and obj["fl"]["plan"]["steps"] == R.QUICK.steps
     json.dumps(obj, allow_nan=False)
-    paths = R.figures(study, tmp_path)
-    assert {p.name for p in paths} == {"push.png", "disturbances.png"}
-    assert all(p.stat().st_size > 0 for p in paths)
+
+
+def test_push_figure_has_one_bar_per_solver_and_case():
+    fig = R.push_figure(_fake_study())
+    (ax,) = fig.axes
+    assert ax.get_ylabel() == "largest impulse walked through [N s]"
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["mid_ss\nforward", "mid_ss\nbackward"]
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["fl", "wqp"]
+    bars = [(c.get_label(), [b.get_height() for b in c]) for c in ax.containers]
+    assert bars == [("fl", [20.0, 0.0]), ("wqp", [20.0, 0.0])]  # no value: a zero bar
+    assert R.push_figure(R.Study(R.QUICK, {"fl": {"nominal": None}})) is None
+
+
+def test_disturbances_figure_has_a_column_per_disturbance():
+    fig = R.disturbances_figure(_fake_study())
+    axes = np.array(fig.axes).reshape(2, 4)
+    assert [ax.get_title() for ax in axes[0]] == ["trunk_mass", "noise", "delay", "terrain"]
+    assert [ax.get_xlabel() for ax in axes[1]] == [
+        "model change [%]",
+        "std_q [rad]",
+        "delay",
+        "ground after the edge [cm]",
+    ]
+    assert (axes[0, 0].get_ylabel(), axes[1, 0].get_ylabel()) == ("touchdowns", "VLO z shift [mm]")
+    for ax in axes.flat:
+        assert len(ax.get_lines()) == 2  # one line per solver
+    mismatch = axes[0, 0].get_lines()[0]
+    assert list(mismatch.get_xdata()) == [-20.0, 20.0]  # sorted by the change [%]
+    assert list(mismatch.get_ydata()) == [3, 3]  # touchdowns
+    assert list(axes[0, 2].get_lines()[1].get_ydata()) == [1]  # the delayed run fell
+    shift = axes[1, 0].get_lines()[0].get_ydata()
+    assert np.allclose(shift, 0.0)  # same fixed point as the unperturbed run [mm]
+    assert np.isnan(axes[1, 1].get_lines()[0].get_ydata()).all()  # no fixed point: no shift
+
+
+def test_figures_writes_the_pngs(tmp_path):
+    paths = R.figures(_fake_study(), tmp_path)
+    assert [p.name for p in paths] == ["push.png", "disturbances.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths)
 
 
 def test_drift_compares_first_and_last_windows():
-    steps = [{k: float(i) for k in runs._STEP_KEYS} for i in range(12)]
+    steps = [{k: float(i) for k in R.STEP_KEYS} for i in range(12)]
     d = R.drift({"outcome": "ok", "steps_completed": 13, "steps": steps}, window=50)
     assert d["window"] == 4
     assert d["vlo_z"]["first"] == 1.5 and d["vlo_z"]["last"] == 9.5 and d["vlo_z"]["change"] == 8
@@ -312,6 +387,8 @@ def test_cli_plan_options_reach_the_plan_and_are_checked(capsys):
         "delays": (1, 3),
     }
     R.StudyPlan(**changes)  # a valid plan
+    quick = argparse.Namespace(**vars(ns), quick=True, ground_tolerance="1e-5")
+    assert R.plan_from_options(quick) == replace(R.QUICK, **changes, ground_tolerance=1e-5)
     with pytest.raises(InvalidParameterError, match="--steps must be a whole number"):
         R.plan_changes(argparse.Namespace(**{**vars(ns), "steps": "2.5"}))
     assert main(["robustness", "--phases", "sideways", "--solver", "fl"]) == 2

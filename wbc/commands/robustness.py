@@ -26,8 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
-from pathlib import Path
 
 HELP = "robustness study: pushes, model mismatch, noise, delay, uneven ground"
 
@@ -63,35 +61,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run `wbc robustness`."""
     from wbc import checks
     from wbc.apps import robustness as R
-    from wbc.apps.output import json_safe
-    from wbc.exceptions import InvalidParameterError
     from wbc.tasks.walking import SOLVER_NAMES
 
-    jobs = checks.positive("--jobs", args.jobs)
-    if jobs != int(jobs):
-        raise InvalidParameterError(f"--jobs must be a whole number, got {args.jobs!r}")
+    jobs = R.whole_number("--jobs", args.jobs)
     solvers = args.solver or list(SOLVER_NAMES)
-    out = Path(args.out) if args.out else None
     if args.soak is not None:
-        steps = checks.positive("--soak", args.soak)
-        result = R.soak(solvers, steps, jobs=int(jobs))
-        text = json.dumps(json_safe(result), indent=1)
-        if out:
-            out.mkdir(parents=True, exist_ok=True)
-            (out / "soak.json").write_text(text)
-            (out / "soak.md").write_text(R.soak_markdown(result))
-        print(text if args.json else R.soak_markdown(result))
+        result = R.soak(solvers, checks.positive("--soak", args.soak), jobs=jobs)
+        if args.out:
+            R.write_soak(result, args.out)
+        print(
+            json.dumps(R.soak_to_json(result), indent=1) if args.json else R.soak_markdown(result)
+        )
         return 0
-    plan = R.QUICK if args.quick else R.StudyPlan()
-    if args.ground_tolerance is not None:
-        tol = checks.positive("--ground-tolerance", args.ground_tolerance, "[m]")
-        plan = replace(plan, ground_tolerance=tol)
-    plan = replace(plan, **R.plan_changes(args))
-    study = R.study(solvers, plan, sections=args.sections or R.SECTIONS, jobs=int(jobs))
-    if out:
-        print(f"[robustness] wrote {R.write(study, out)}", file=sys.stderr)
+    plan = R.plan_from_options(args)
+    study = R.study(solvers, plan, sections=args.sections or R.SECTIONS, jobs=jobs)
+    if args.out:
+        print(f"[robustness] wrote {R.write(study, args.out)}", file=sys.stderr)
     print(json.dumps(R.to_json(study), indent=1) if args.json else R.markdown(study))
     return 0
-

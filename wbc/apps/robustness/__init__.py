@@ -1,7 +1,7 @@
 """Robustness of the walking controllers: pushes, model errors, noise, delay, uneven ground.
 
 Every run is one `walk` of the Table II plant from the SLIP fixed point, with one
-disturbance (tracker issue 7):
+disturbance:
 
 * **push**: a horizontal force on the trunk CoM (frame ``hip``, offset
   ``com_ratio * trunk_length`` along the trunk) for `push_duration`, forward or
@@ -28,24 +28,49 @@ The result of a run is the number of touchdowns it made out of the planned ones,
 outcome and its VLO fixed point (mean of the last 5 steps, `converged_fixed_point`)
 minus the solver's unperturbed one. Runs are independent jobs on a process pool;
 `soak` is the long-run drift check.
+
+The package is split by concern: `plan` (what runs: `StudyPlan`, `Case`, the runs and
+push searches of a solver), `runs` (running them: `run_case`, `largest_passing`, the
+pool, `study`, `soak`) and `report` (Markdown, figures, JSON); the names below are
+re-exported here.
 """
 
 from wbc.apps.robustness.plan import (
+    ENTRY_KEYS,
     MISMATCH_FIELDS,
     PHASES,
     QUICK,
     SECTIONS,
     Case,
+    PushSearch,
     StudyPlan,
     plan_changes,
+    plan_from_options,
+    planned_pushes,
+    planned_runs,
     push_times,
     walked,
+    whole_number,
 )
-from wbc.apps.robustness.report import figures, markdown, soak_markdown, to_json, write
+from wbc.apps.robustness.report import (
+    SECTION_TABLES,
+    SectionTable,
+    disturbances_figure,
+    figures,
+    markdown,
+    push_figure,
+    soak_markdown,
+    soak_to_json,
+    to_json,
+    write,
+    write_soak,
+)
 from wbc.apps.robustness.runs import (
+    STEP_KEYS,
     Bracket,
     Study,
     drift,
+    fill_shifts,
     largest_passing,
     model_gait,
     nominal_gait,
@@ -57,29 +82,43 @@ from wbc.apps.robustness.runs import (
 )
 
 __all__ = [
+    "ENTRY_KEYS",
     "MISMATCH_FIELDS",
     "PHASES",
     "QUICK",
     "SECTIONS",
+    "SECTION_TABLES",
+    "STEP_KEYS",
     "Bracket",
     "Case",
+    "PushSearch",
+    "SectionTable",
     "Study",
     "StudyPlan",
+    "disturbances_figure",
     "drift",
     "figures",
+    "fill_shifts",
     "largest_passing",
     "markdown",
     "model_gait",
     "nominal_gait",
     "plan_changes",
+    "plan_from_options",
+    "planned_pushes",
+    "planned_runs",
+    "push_figure",
     "push_threshold",
     "push_times",
     "run_case",
     "soak",
     "soak_markdown",
+    "soak_to_json",
     "study",
     "to_json",
     "trunk_push",
     "walked",
+    "whole_number",
     "write",
+    "write_soak",
 ]

@@ -1,15 +1,25 @@
-"""What the robustness study runs: its sections, the plan, one disturbed run (`Case`),
-when the pushes start, and the plan fields given on the command line."""
+"""What the robustness study runs: its sections, the plan (`StudyPlan`, `QUICK`), one
+disturbed run (`Case`), the runs and push searches of a solver, and the plan of the
+``wbc robustness`` options.
+
+Each run has an *entry*: the JSON record of the report's row (its section's keys, e.g.
+``parameter`` and ``change``, and the touchdowns it ``required``), which the study fills
+with the run's result.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.sim.biped import BipedParams
+
+if TYPE_CHECKING:
+    from wbc.tasks.walking import SlipGait
 
 SECTIONS = ("push", "mismatch", "noise", "delay", "terrain")
 #: push phases: fraction of the single support at the window's centre (None: double support)
@@ -154,29 +164,144 @@ def push_times(nominal: dict[str, Any], duration: float) -> dict[str, float] | N
     return out
 
 
+#: per section: the row key of an entry (what was run, as table cells)
+ENTRY_KEYS: dict[str, Callable[[dict[str, Any]], tuple[str, ...]]] = {
+    "push": lambda e: (e["phase"], e["direction"]),
+    "mismatch": lambda e: (e["parameter"], f"{e['change']:+.0%}"),
+    "noise": lambda e: (f"{e['std_q']:g}", f"{e['std_v']:g}"),
+    "delay": lambda e: (str(e["periods"]),),
+    "terrain": lambda e: (f"{e['height'] * 100:+.0f}",),
+}
+
+
+def planned_runs(
+    solver: str, plan: StudyPlan, sections: Sequence[str], gait: SlipGait
+) -> list[tuple[str, dict[str, Any], Case]]:
+    """The solver's runs that need no unperturbed run first (all but the pushes).
+
+    Returns:
+        (section, entry, case) in plan order; the terrain edge is 1.5 of `gait`'s step
+        lengths ahead of the start.
+    """
+    steps = plan.steps
+    cases: list[tuple[str, dict, Case]] = []
+    if "mismatch" in sections:
+        for name in plan.mismatch:
+            for d in plan.levels:
+                entry = {"parameter": name, "change": d}
+                cases.append(("mismatch", entry, Case(solver, steps, model=((name, d),))))
+    if "noise" in sections:
+        for sq, sv in plan.noise:
+            cases.append(("noise", {"std_q": sq, "std_v": sv}, Case(solver, steps, noise=(sq, sv))))
+    if "delay" in sections:
+        for k in plan.delays:
+            cases.append(("delay", {"periods": k}, Case(solver, steps, delay=k)))
+    if "terrain" in sections:
+        p = gait.params
+        edge = 1.5 * (gait.com_touchdown[0] + p.l0 * math.cos(p.alpha))  # 1.5 step lengths
+        for h in plan.terrain:
+            case = Case(solver, 1 + plan.after, terrain=(edge, h))
+            cases.append(("terrain", {"height": h, "edge": edge}, case))
+    out = []
+    for section, entry, case in cases:
+        entry["required"] = case.steps
+        out.append((section, entry, replace(case, ground_tolerance=plan.ground_tolerance)))
+    return out
+
+
+@dataclass(frozen=True)
+class PushSearch:
+    """One push threshold to search (`wbc.apps.robustness.runs.push_threshold`).
+
+    Attributes:
+        entry: the report entry (phase, direction, t_start, required).
+        t_start: start of the push window [s].
+        direction: +1 forward, -1 backward.
+        required: touchdowns the pushed run must make.
+    """
+
+    entry: dict[str, Any]
+    t_start: float
+    direction: int
+    required: int
+
+
+def planned_pushes(
+    nominal: dict[str, Any], plan: StudyPlan
+) -> tuple[list[PushSearch], list[dict[str, Any]]]:
+    """The push searches of a solver once its unpushed run `nominal` is known, and the
+    entries of the pushes it cannot take (its unpushed run does not walk far enough).
+
+    A push must be followed by `plan.after` touchdowns beyond those made before its
+    window ends.
+    """
+    times = push_times(nominal, plan.push_duration)
+    searches, skipped = [], []
+    for phase in plan.phases:
+        for direction in plan.directions:
+            entry: dict[str, Any] = {
+                "phase": phase,
+                "direction": "forward" if direction > 0 else "backward",
+            }
+            if times is None:
+                skipped.append({**entry, "note": "the unpushed run has no full step cycle"})
+                continue
+            t0 = times[phase]
+            before = sum(t < t0 + plan.push_duration for t, _ in nominal["touchdowns"])
+            required = before + plan.after
+            entry.update(t_start=t0, required=required)
+            if not walked(nominal, required):
+                skipped.append({**entry, "note": f"the unpushed run makes < {required} touchdowns"})
+                continue
+            searches.append(PushSearch(entry, t0, direction, required))
+    return searches, skipped
+
+
 # ------------------------------------------------------------------------ the command line
 
 
-def plan_changes(args: Any) -> dict:
-    """The `StudyPlan` fields given on the command line (validated by the plan)."""
+def whole_number(name: str, text: str) -> int:
+    """A count given on the command line as `text` (a whole number > 0).
 
-    def count(name: str, text: str) -> int:
-        value = checks.positive(name, text)
-        if value != int(value):
-            raise InvalidParameterError(f"{name} must be a whole number, got {text!r}")
-        return int(value)
+    Raises:
+        InvalidParameterError: not a number > 0 or not whole; the message names `name`.
+    """
+    value = checks.positive(name, text)
+    if value != int(value):
+        raise InvalidParameterError(f"{name} must be a whole number, got {text!r}")
+    return int(value)
 
-    changes: dict = {}
-    if args.steps is not None:
-        changes["steps"] = count("--steps", args.steps)
-    if args.phases:
-        changes["phases"] = tuple(args.phases)
-    if args.fields:
-        changes["mismatch"] = tuple(args.fields)
-    if args.levels:
-        changes["levels"] = tuple(checks.finite("--levels", x) for x in args.levels)
-    if args.delays:
-        changes["delays"] = tuple(count("--delays", x) for x in args.delays)
-    if args.terrain:
-        changes["terrain"] = tuple(checks.finite("--terrain", x) for x in args.terrain)
+
+def plan_changes(options: Any) -> dict[str, Any]:
+    """The `StudyPlan` fields given as ``wbc robustness`` options (validated by the plan).
+
+    Args:
+        options: has the attributes ``steps``, ``phases``, ``fields``, ``levels``,
+            ``delays`` and ``terrain``: None (not given) or the option's text(s), as
+            argparse leaves them.
+    """
+    changes: dict[str, Any] = {}
+    if options.steps is not None:
+        changes["steps"] = whole_number("--steps", options.steps)
+    if options.phases:
+        changes["phases"] = tuple(options.phases)
+    if options.fields:
+        changes["mismatch"] = tuple(options.fields)
+    if options.levels:
+        changes["levels"] = tuple(checks.finite("--levels", x) for x in options.levels)
+    if options.delays:
+        changes["delays"] = tuple(whole_number("--delays", x) for x in options.delays)
+    if options.terrain:
+        changes["terrain"] = tuple(checks.finite("--terrain", x) for x in options.terrain)
     return changes
+
+
+def plan_from_options(options: Any) -> StudyPlan:
+    """The plan of ``wbc robustness``: `QUICK` with ``options.quick``, else the full
+    `StudyPlan`, with ``options.ground_tolerance`` [m] (text or None) and the fields of
+    `plan_changes` applied."""
+    plan = QUICK if options.quick else StudyPlan()
+    if options.ground_tolerance is not None:
+        tol = checks.positive("--ground-tolerance", options.ground_tolerance, "[m]")
+        plan = replace(plan, ground_tolerance=tol)
+    return replace(plan, **plan_changes(options))

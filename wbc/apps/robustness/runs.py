@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -15,11 +14,14 @@ from typing import Any
 import numpy as np
 
 from wbc import checks
+from wbc.apps.output import progress_to_stderr
 from wbc.apps.robustness.plan import (
+    ENTRY_KEYS,
     SECTIONS,
     Case,
     StudyPlan,
-    push_times,
+    planned_pushes,
+    planned_runs,
     walked,
 )
 from wbc.apps.walk import walk
@@ -30,7 +32,8 @@ from wbc.sim.gait import converged_fixed_point
 from wbc.sim.hybrid import EventKind, ExternalForce, SimConfig, Terrain
 from wbc.tasks.walking import SOLVER_NAMES, SlipGait, WalkingParams, slip_gait
 
-_STEP_KEYS = ("step_length", "vlo_z", "vlo_theta", "robot_energy_vlo", "slip_energy_vlo")
+#: step metrics kept per step of a run record (and compared by `drift`)
+STEP_KEYS = ("step_length", "vlo_z", "vlo_theta", "robot_energy_vlo", "slip_energy_vlo")
 #: run-record keys kept for the unperturbed and soak runs only
 _BULKY = ("touchdowns", "takeoffs", "steps")
 
@@ -117,7 +120,7 @@ def run_case(case: Case, gait: SlipGait) -> dict[str, Any]:
         "recontacts": len(r.log.events_of(EventKind.RECONTACT)),
         # how the run ended: the plant's guard, or the controller's error message
         "end": {k: v for e in r.log.events_of(EventKind.END) for k, v in e.details.items()},
-        "steps": [{k: getattr(s, k) for k in _STEP_KEYS} for s in r.steps],
+        "steps": [{k: getattr(s, k) for k in STEP_KEYS} for s in r.steps],
     }
 
 
@@ -216,65 +219,26 @@ class Study:
 
 
 def _label(job: Job) -> str:
-    from wbc.apps.robustness.report import _REPORT  # the report imports this module
-
-    what = " ".join(_REPORT[job.section][2](job.entry)) if job.section in _REPORT else ""
+    what = " ".join(ENTRY_KEYS[job.section](job.entry)) if job.section in ENTRY_KEYS else ""
     return f"{job.solver} {job.section} {what}".rstrip()
 
 
 def _jobs(solver: str, plan: StudyPlan, sections: Sequence[str], gait: SlipGait) -> list[Job]:
     """The solver's runs that need no unperturbed run first (all but the pushes)."""
-    steps, jobs = plan.steps, []
-    cases: list[tuple[str, dict, Case]] = []
-    if "mismatch" in sections:
-        for name in plan.mismatch:
-            for d in plan.levels:
-                entry = {"parameter": name, "change": d}
-                cases.append(("mismatch", entry, Case(solver, steps, model=((name, d),))))
-    if "noise" in sections:
-        for sq, sv in plan.noise:
-            cases.append(("noise", {"std_q": sq, "std_v": sv}, Case(solver, steps, noise=(sq, sv))))
-    if "delay" in sections:
-        for k in plan.delays:
-            cases.append(("delay", {"periods": k}, Case(solver, steps, delay=k)))
-    if "terrain" in sections:
-        p = gait.params
-        edge = 1.5 * (gait.com_touchdown[0] + p.l0 * math.cos(p.alpha))  # 1.5 step lengths
-        for h in plan.terrain:
-            case = Case(solver, 1 + plan.after, terrain=(edge, h))
-            cases.append(("terrain", {"height": h, "edge": edge}, case))
-    for section, entry, case in cases:
-        entry["required"] = case.steps
-        case = replace(case, ground_tolerance=plan.ground_tolerance)
-        jobs.append(Job(solver, section, entry, run_case, (case, gait)))
-    return jobs
+    runs = planned_runs(solver, plan, sections, gait)
+    return [Job(solver, section, entry, run_case, (case, gait)) for section, entry, case in runs]
 
 
 def _push_jobs(
     solver: str, nominal: dict, plan: StudyPlan, gait: SlipGait
 ) -> tuple[list[Job], list[dict]]:
     """Bisection jobs of a solver once its unpushed run is known, and the entries of the
-    pushes it cannot take (its unpushed run does not walk far enough)."""
-    times = push_times(nominal, plan.push_duration)
-    jobs, skipped = [], []
-    for phase in plan.phases:
-        for direction in plan.directions:
-            entry: dict[str, Any] = {
-                "phase": phase,
-                "direction": "forward" if direction > 0 else "backward",
-            }
-            if times is None:
-                skipped.append({**entry, "note": "the unpushed run has no full step cycle"})
-                continue
-            t0 = times[phase]
-            before = sum(t < t0 + plan.push_duration for t, _ in nominal["touchdowns"])
-            required = before + plan.after
-            entry.update(t_start=t0, required=required)
-            if not walked(nominal, required):
-                skipped.append({**entry, "note": f"the unpushed run makes < {required} touchdowns"})
-                continue
-            args = (solver, t0, direction, required, plan, gait)
-            jobs.append(Job(solver, "push", entry, push_threshold, args))
+    pushes it cannot take (`planned_pushes`)."""
+    searches, skipped = planned_pushes(nominal, plan)
+    jobs = []
+    for p in searches:
+        args = (solver, p.t_start, p.direction, p.required, plan, gait)
+        jobs.append(Job(solver, "push", p.entry, push_threshold, args))
     return jobs, skipped
 
 
@@ -299,10 +263,6 @@ def _execute(first: list[Job], jobs: int, done: Callable[[Job, dict], list[Job]]
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in finished:
                 queue[:0] = done(pending.pop(fut), fut.result())
-
-
-def _stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
 
 
 def _check_solvers(solvers: Sequence[str]) -> list[str]:
@@ -349,7 +309,7 @@ def study(
     for s in sections:
         if s not in SECTIONS:
             raise UnknownNameError("section", s, SECTIONS)
-    say = progress or _stderr
+    say = progress or progress_to_stderr
     gait = nominal_gait()
     steps = max(plan.steps, 1 + plan.after)  # the unpushed run also answers push(0)
     out = Study(plan, {s: {"nominal": None, **{k: [] for k in sections}} for s in solvers})
@@ -386,7 +346,7 @@ def study(
 
     _execute(keep(first), jobs, done)
     for res in out.results.values():
-        _fill_shifts(res)
+        fill_shifts(res)
     out.wall_time = time.perf_counter() - t_start
     return out
 
@@ -403,7 +363,7 @@ def _brief(section: str, r: dict[str, Any]) -> str:
     return what + (f" [{r['error']}]" if "error" in r else "")
 
 
-def _fill_shifts(res: dict[str, Any]) -> None:
+def fill_shifts(res: dict[str, Any]) -> None:
     """Fixed point of each run minus the unperturbed one [m], [rad] (None if either is missing)."""
     ref = (res["nominal"] or {}).get("fixed_point")
     for section in ("mismatch", "noise", "delay", "terrain"):
@@ -439,7 +399,7 @@ def soak(
     steps = checks.positive("soak steps", steps)
     if steps != int(steps):
         raise InvalidParameterError(f"soak steps must be a whole number, got {steps!r}")
-    say, gait, t0 = progress or _stderr, nominal_gait(), time.perf_counter()
+    say, gait, t0 = progress or progress_to_stderr, nominal_gait(), time.perf_counter()
     out: dict[str, dict[str, Any]] = {}
 
     def done(job: Job, rec: dict[str, Any]) -> list[Job]:
@@ -462,7 +422,7 @@ def drift(record: dict[str, Any], window: int = 50) -> dict[str, Any]:
     out["window"] = w
     if w < 1:
         return out
-    for k in _STEP_KEYS:
+    for k in STEP_KEYS:
         a = np.array([s[k] for s in st])
         first, last = float(a[:w].mean()), float(a[-w:].mean())
         out[k] = {

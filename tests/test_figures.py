@@ -1,11 +1,20 @@
-"""Tests of wbc.apps.figures: each figure writes a non-empty PNG from a short real run."""
+"""Tests of wbc.apps.figures: what each figure shows (axes, titles, lines, data ranges),
+from a short real run and from one cut before its first step; and that the files of
+`walk_figures` are written."""
 
 from __future__ import annotations
 
+import copy
+from dataclasses import replace
+
+import numpy as np
 import pytest
+from matplotlib.collections import PathCollection
+from matplotlib.figure import Figure
 
 from wbc.apps import figures
 from wbc.apps.walk import walk
+from wbc.sim.hybrid import Outcome
 from wbc.tasks.walking import WalkingParams
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -28,6 +37,14 @@ def stub():
 
 
 @pytest.fixture(scope="module")
+def fallen(stub):
+    """The stub as if it had fallen: the figures show its outcome."""
+    log = copy.copy(stub.log)
+    log.outcome = Outcome.FALL
+    return replace(stub, log=log)
+
+
+@pytest.fixture(scope="module")
 def slip(run):
     return figures.slip_reference(run.gait, run.sim_time)
 
@@ -37,10 +54,13 @@ def result(request):
     return request.getfixturevalue(request.param)
 
 
-def assert_png(path):
-    assert path.exists(), path
-    data = path.read_bytes()
-    assert data[:8] == PNG and len(data) > 5_000, path
+def labels(ax) -> list[str]:
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def span(line) -> tuple[float, float]:
+    x = np.asarray(line.get_xdata(), dtype=float)
+    return float(np.nanmin(x)), float(np.nanmax(x))
 
 
 def test_slip_reference_spans_the_run(run, slip):
@@ -48,34 +68,112 @@ def test_slip_reference_spans_the_run(run, slip):
     assert slip.t[-1] == pytest.approx(run.sim_time, abs=2e-3)
 
 
-def test_configurations(result, tmp_path):
-    path = figures.configurations(result, tmp_path / "c.png")
-    assert path == tmp_path / "c.png"
-    assert_png(path)
+def test_configurations(run, stub, fallen):
+    fig = figures.configurations(run)
+    assert isinstance(fig, Figure)
+    (ax,) = fig.axes
+    assert ax.get_title().startswith("Fig. 6: configurations every 50 ms, fl, k_E = 5 1/s")
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x [m]", "z [m]")
+    assert labels(ax) == ["CoM", "swing foot"]
+    # two polylines (legs, trunk) per 50 ms sample of the run, the CoM, swing foot, ground
+    n = len(np.arange(0.0, run.log.t[-1] + 1e-9, 0.05))
+    assert len(ax.get_lines()) == 2 * n + 3
+    com, swing, ground = ax.get_lines()[-3:]
+    assert list(ground.get_ydata()) == [0.0, 0.0]
+    assert np.all((0.8 < com.get_ydata()) & (com.get_ydata() < 1.1))  # CoM height [m]
+    assert span(com) == pytest.approx((run.log.com[0, 0], run.log.com[-1, 0]), abs=1e-9)
+    assert np.nanmin(swing.get_ydata()) > -0.01  # the swing foot stays above the ground
+    assert figures.configurations(stub).axes[0].get_title().endswith("nullspace, k_E = 5 1/s")
+    title = figures.configurations(fallen).axes[0].get_title()
+    assert title.endswith(f"nullspace, k_E = 5 1/s [fall at t = {fallen.log.t[-1]:.2f} s]")
 
 
-def test_com_height(run, stub, slip, tmp_path):
-    assert_png(figures.com_height([run, stub], slip, tmp_path / "z.png"))
+def test_com_height(run, fallen, slip):
+    fig = figures.com_height([run, fallen], slip)
+    top, bottom = fig.axes
+    assert top.get_title() == "Fig. 7: vertical CoM motion, SLIP and robot (first 2.5 s)"
+    assert (top.get_xlabel(), top.get_ylabel()) == ("t [s]", "CoM height z [m]")
+    assert labels(top)[0] == "SLIP" and labels(top)[1] == "fl, k_E = 5 1/s"
+    assert labels(top)[2] == "nullspace, k_E = 5 1/s [fall at t = 0.05 s]"
+    assert len(top.get_lines()) == 3  # SLIP and the two runs
+    for line in top.get_lines():
+        z = line.get_ydata()
+        assert np.all((0.8 < z) & (z < 1.1)), line.get_label()
+        assert span(line)[1] <= 2.5
+    assert span(top.get_lines()[1]) == pytest.approx((0.0, run.log.t[-1]))
+    assert bottom.get_ylabel() == "z - z_SLIP [mm]"
+    assert len(bottom.get_lines()) == 3  # the two deviations and the zero line
+    assert np.max(np.abs(bottom.get_lines()[0].get_ydata())) < 50.0  # [mm]
 
 
-def test_slip_grf_reuses_wbc_slip_figures(run, tmp_path):
-    path = figures.slip_grf(run.gait, tmp_path, steps=2)
-    assert path.name == "slip_grf.png"
-    for name in ("slip_grf.png", "slip_com_path.png", "slip_poincare.png"):
-        assert_png(tmp_path / name)
+def test_slip_grf_is_the_wbc_slip_set(run):
+    figs = figures.slip_grf(run.gait, steps=2)
+    assert list(figs) == ["slip_com_path", "slip_grf", "slip_poincare"]
+    (ax,) = figs["slip_grf"].axes
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("t [s]", "vertical GRF [N]")
+    assert labels(ax) == ["leg 0", "leg 1", "total", "m g"]
+    total = ax.get_lines()[2].get_ydata()
+    m_g = run.gait.params.m * run.gait.params.g
+    assert ax.get_lines()[3].get_ydata()[0] == pytest.approx(m_g)
+    assert m_g < np.max(total) < 3 * m_g  # the double-support peak
+    (ax,) = figs["slip_com_path"].axes
+    assert ax.get_title().startswith("SLIP from VLO (z, theta) = (0.9790 m, ")
+    assert np.all((0.8 < ax.get_lines()[0].get_ydata()) & (ax.get_lines()[0].get_ydata() < 1.1))
+    assert figs["slip_poincare"].axes[0].get_title() == "VLO Poincare section"
 
 
-def test_spring_forces(result, slip, tmp_path):
-    assert_png(figures.spring_forces(result, tmp_path / "f.png", slip))
-    assert_png(figures.spring_forces(result, tmp_path / "f_alone.png"))
+def test_spring_forces(run, fallen, slip):
+    fig = figures.spring_forces(run, slip)
+    (ax,) = fig.axes
+    assert ax.get_title().startswith("Fig. 9: virtual spring forces, fl, k_E = 5 1/s")
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("t [s]", "vertical spring force [N]")
+    assert labels(ax) == ["SLIP total", "leg 0", "leg 1", "total", "m g"]
+    t = run.controller_log["t"]
+    leg0, leg1, total = ax.get_lines()[1:4]
+    assert span(leg0) == pytest.approx((t[0], t[-1]))
+    np.testing.assert_allclose(total.get_ydata(), leg0.get_ydata() + leg1.get_ydata())
+    assert ax.get_xlim() == pytest.approx((0.0, t[-1]))
+    assert labels(figures.spring_forces(run).axes[0]) == ["leg 0", "leg 1", "total", "m g"]
+    title = figures.spring_forces(fallen).axes[0].get_title()
+    assert title == "Fig. 10: virtual spring forces, nullspace, k_E = 5 1/s [fall at t = 0.05 s]"
 
 
-def test_energy(run, stub, tmp_path):
-    assert_png(figures.energy([run, stub], tmp_path / "e.png"))
+def test_energy(run, fallen):
+    fig = figures.energy([run, fallen])
+    top, bottom = fig.axes
+    assert top.get_title() == "Fig. 11: energy control, fl, nullspace"
+    assert top.get_ylabel() == "SLIP energy E [J]"
+    assert (bottom.get_xlabel(), bottom.get_ylabel()) == ("t [s]", "robot kinetic +\npotential [J]")
+    assert labels(top) == [
+        "fl, k_E = 5 1/s (1/k_E = 0.2 s)",
+        "nullspace, k_E = 5 1/s (1/k_E = 0.2 s) [fall at t = 0.05 s]",
+        f"E_d = {run.gait.params.E:g} J",
+    ]
+    line = top.get_lines()[0]
+    assert span(line) == pytest.approx((0.0, run.controller_log["t"][-1]))
+    assert span(line)[1] == pytest.approx(run.sim_time, abs=1e-3)  # the run's time
+    assert np.all(np.abs(line.get_ydata() - run.gait.params.E) < 0.05 * run.gait.params.E)
+    assert len(bottom.get_lines()) == 2  # the robot's energy per run
+    assert span(bottom.get_lines()[0]) == pytest.approx((0.0, run.log.t[-1]))
+    assert figures.energy([fallen]).axes[0].get_title() == "Fig. 12: energy control, nullspace"
 
 
-def test_poincare(result, tmp_path):
-    assert_png(figures.poincare(result, tmp_path / "p.png"))
+def test_poincare(run, stub):
+    fig = figures.poincare(run)
+    ax, colorbar = fig.axes
+    assert ax.get_title() == "Fig. 13: VLO section, fl"
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("theta [rad]", "z [m]")
+    assert colorbar.get_ylabel() == "VLO number"
+    assert labels(ax) == ["mean of the last 2", "SLIP fixed point"]
+    (dots,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+    pts = dots.get_offsets()
+    assert len(pts) == 1 + len(run.steps)  # the start and one VLO per step
+    fp = run.gait.fixed_point
+    assert tuple(pts[0]) == pytest.approx((fp.theta, fp.z))
+    assert np.all((0.9 < pts[:, 1]) & (pts[:, 1] < 1.05))  # VLO heights [m]
+    stub_ax = figures.poincare(stub).axes[0]
+    assert [t.get_text() for t in stub_ax.texts] == ["no complete step"]
+    assert labels(stub_ax) == ["SLIP fixed point"]
 
 
 def test_walk_figures_writes_the_per_run_set(run, tmp_path):
@@ -85,7 +183,8 @@ def test_walk_figures_writes_the_per_run_set(run, tmp_path):
         for kind in ("configurations", "com_height", "spring_forces", "energy", "poincare")
     ]
     for p in paths:
-        assert_png(p)
+        data = p.read_bytes()
+        assert data[:8] == PNG and len(data) > 5_000, p
 
 
 def test_figure_numbers_follow_the_paper():

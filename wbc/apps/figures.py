@@ -1,14 +1,14 @@
 """The paper's figures (Sec. V, Fig. 6-14) from walking runs, one function per figure.
 
-Every function draws with matplotlib's Agg canvas (no pyplot state: safe headless,
-in tests and in worker processes), writes one PNG and returns its path. Titles
-carry the paper's figure number; the paper has one figure per controller for
-Fig. 9-14 (``fl`` the odd one, ``nullspace`` the even one), so runs of ``wqp`` and
-``hqp`` get the same figure "as Fig. 9/10" and so on. A run that fell is drawn
-as far as it went, with its outcome in the title.
+Every function builds and returns a matplotlib `Figure` (no pyplot state: safe
+headless, in tests and in worker processes); `wbc.apps.output.save_figure` writes it,
+and `walk_figures` writes a run's set. Titles carry the paper's figure number; the
+paper has one figure per controller for Fig. 9-14 (``fl`` the odd one, ``nullspace``
+the even one), so runs of ``wqp`` and ``hqp`` get the same figure "as Fig. 9/10" and
+so on. A run that fell is drawn as far as it went, with its outcome in the title.
 
 The SLIP's own figures (CoM path, vertical GRF = Fig. 8, Poincare iterates) are
-those of ``wbc slip --plot`` (`wbc.apps.slip_figures.write_figures`).
+those of ``wbc slip --plot`` (`wbc.apps.slip_figures.slip_run_figures`).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from wbc.apps.output import save_figure
-from wbc.apps.slip_figures import write_figures
+from wbc.apps.slip_figures import slip_run_figures
 from wbc.sim.biped import Biped
 from wbc.sim.hybrid import Mode, Outcome
 from wbc.sim.slip import SlipResult, simulate, vlo_state
@@ -83,9 +83,7 @@ def slip_reference(gait: SlipGait, duration: float, sample_dt: float = 1e-3) -> 
 # ---------------------------------------------------------------------- Fig. 6
 
 
-def configurations(
-    result: WalkResult, path: str | Path, *, every: float = 0.05, steps: int = 4
-) -> Path:
+def configurations(result: WalkResult, *, every: float = 0.05, steps: int = 4) -> Figure:
     """Fig. 6: stick figures every `every` [s] over the first `steps` steps.
 
     The CoM path is red, the swing-foot path (single support only) blue.
@@ -113,15 +111,13 @@ def configurations(
         title=f"Fig. 6: configurations every {every * 1e3:g} ms, {label(result)}{_status(result)}",
     )
     ax.legend(loc="upper right", fontsize="small")
-    return save_figure(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------------- Fig. 7
 
 
-def com_height(
-    results: Sequence[WalkResult], slip: SlipResult, path: str | Path, zoom: float = 2.5
-) -> Path:
+def com_height(results: Sequence[WalkResult], slip: SlipResult, zoom: float = 2.5) -> Figure:
     """Fig. 7: vertical CoM motion of the SLIP and of each run over the first `zoom` [s].
 
     The lower panel is each run's deviation from the SLIP at the same time over the
@@ -148,29 +144,28 @@ def com_height(
     top.legend(fontsize="small", loc="upper center", ncols=3)
     bottom.axhline(0.0, color="k", lw=0.8)
     bottom.set(xlabel="t [s]", ylabel="z - z_SLIP [mm]", title="deviation over the whole run")
-    return save_figure(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------------- Fig. 8
 
 
-def slip_grf(gait: SlipGait, out_dir: str | Path, steps: int = 6) -> Path:
-    """Fig. 8: vertical GRF of the SLIP per leg and total, from its fixed point.
+def slip_grf(gait: SlipGait, steps: int = 6) -> dict[str, Figure]:
+    """Fig. 8: vertical GRF of the SLIP per leg and total, from its fixed point, over
+    `steps` steps, with the SLIP's CoM path and its Poincare iterates.
 
-    Drawn by `wbc.apps.slip_figures.write_figures`, which also writes the SLIP's CoM
-    path (``slip_com_path.png``) and Poincare iterates (``slip_poincare.png``).
+    Drawn by `wbc.apps.slip_figures.slip_run_figures` (as ``wbc slip --plot``).
 
     Returns:
-        The path of ``slip_grf.png``.
+        The figures by name: ``slip_com_path``, ``slip_grf`` and ``slip_poincare``.
     """
-    paths = write_figures(gait.params, [gait.fixed_point], out_dir, steps)
-    return next(p for p in paths if p.name == "slip_grf.png")
+    return slip_run_figures(gait.params, [gait.fixed_point], steps)
 
 
 # ------------------------------------------------------------------ Fig. 9/10
 
 
-def spring_forces(result: WalkResult, path: str | Path, slip: SlipResult | None = None) -> Path:
+def spring_forces(result: WalkResult, slip: SlipResult | None = None) -> Figure:
     """Fig. 9/10: vertical virtual spring force per physical leg and total.
 
     The forces are the template's springs evaluated on the robot's CoM state (the
@@ -195,13 +190,13 @@ def spring_forces(result: WalkResult, path: str | Path, slip: SlipResult | None 
         f" {label(result)}{_status(result)}",
     )
     ax.legend(fontsize="small", ncols=5, loc="upper left")
-    return save_figure(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------- Fig. 11/12
 
 
-def energy(results: Sequence[WalkResult], path: str | Path) -> Path:
+def energy(results: Sequence[WalkResult]) -> Figure:
     """Fig. 11/12: SLIP energy of the robot's CoM state over time, one line per run.
 
     Meant for one solver at several gains k_E (0 = no energy control). The lower
@@ -225,13 +220,13 @@ def energy(results: Sequence[WalkResult], path: str | Path) -> Path:
     )
     top.legend(fontsize="small")
     bottom.set(xlabel="t [s]", ylabel="robot kinetic +\npotential [J]")
-    return save_figure(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------- Fig. 13/14
 
 
-def poincare(result: WalkResult, path: str | Path, last: int = 5) -> Path:
+def poincare(result: WalkResult, last: int = 5) -> Figure:
     """Fig. 13/14: the run's VLO iterates (z, theta) in order, and the SLIP fixed point.
 
     The robot starts at the SLIP's fixed point (iterate 0); the black cross is the
@@ -257,7 +252,7 @@ def poincare(result: WalkResult, path: str | Path, last: int = 5) -> Path:
         f" {result.params.solver}{_status(result)}",
     )
     ax.legend(fontsize="small")
-    return save_figure(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------- one run
@@ -277,10 +272,11 @@ def walk_figures(result: WalkResult, out_dir: str | Path) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     name = result.params.solver
     slip = slip_reference(result.gait, result.sim_time)
-    return [
-        configurations(result, out / f"configurations_{name}.png"),
-        com_height([result], slip, out / f"com_height_{name}.png"),
-        spring_forces(result, out / f"spring_forces_{name}.png", slip),
-        energy([result], out / f"energy_{name}.png"),
-        poincare(result, out / f"poincare_{name}.png"),
-    ]
+    figs = {
+        "configurations": configurations(result),
+        "com_height": com_height([result], slip),
+        "spring_forces": spring_forces(result, slip),
+        "energy": energy([result]),
+        "poincare": poincare(result),
+    }
+    return [save_figure(fig, out / f"{kind}_{name}.png") for kind, fig in figs.items()]

@@ -2,16 +2,22 @@
 Poincare iterates on the VLO section, and the gait map over (alpha, E[, k]).
 
 Drawn by ``wbc slip --plot`` and by the paper reproduction (`wbc.apps.figures`).
+`slip_run_figures` and `gait_map_figure` build the matplotlib `Figure` objects;
+`write_figures` and `write_gait_map_figure` save them as PNG (`save_figure`).
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from wbc.apps.output import save_figure
 from wbc.sim.slip import SlipParams
 from wbc.sim.slip_poincare import FixedPoint, GaitMap
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: perturbation of the fixed point for the Poincare-iterates figure (dz [m], dtheta [rad])
 PERTURBATION = (0.0, 0.05)
@@ -20,13 +26,28 @@ PERTURBATION = (0.0, 0.05)
 def write_figures(
     params: SlipParams, fps: list[FixedPoint], out_dir: str | Path, steps: int = 6
 ) -> list[Path]:
-    """Write the CoM path, vertical GRF (paper's Fig. 8) and Poincare-iterates figures.
+    """Write the figures of `slip_run_figures` to `out_dir` (created) as
+    ``<name>.png``.
+
+    Returns:
+        The paths of the PNG files: CoM path, vertical GRF, Poincare iterates.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = slip_run_figures(params, fps, steps)
+    return [save_figure(fig, out / f"{name}.png") for name, fig in figs.items()]
+
+
+def slip_run_figures(
+    params: SlipParams, fps: list[FixedPoint], steps: int = 6
+) -> dict[str, Figure]:
+    """The CoM path, vertical GRF (paper's Fig. 8) and Poincare-iterates figures.
 
     The runs start at the first stable fixed point (else the first one; with none, at
     the middle of the VLO domain with theta = 0, to show how the gait fails).
 
     Returns:
-        The paths of the PNG files.
+        The `Figure` per name: ``slip_com_path``, ``slip_grf``, ``slip_poincare``.
     """
     import numpy as np
     from matplotlib.figure import Figure
@@ -34,13 +55,11 @@ def write_figures(
     from wbc.sim.slip import EventKind, simulate, vlo_state
     from wbc.sim.slip_poincare import poincare_iterates
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     fp = next((f for f in fps if f.stable), fps[0] if fps else None)
     u = fp.u if fp is not None else np.array([0.5 * (params.z_touchdown + params.l0), 0.0])
     run = simulate(params, vlo_state(params, *u), steps=steps, sample_dt=1e-3)
     title = f"SLIP from VLO (z, theta) = ({u[0]:.4f} m, {u[1]:.4f} rad): {run.outcome.value}"
-    paths = []
+    figs = {}
 
     fig = Figure(figsize=(9, 3.2), layout="constrained")
     ax = fig.add_subplot()
@@ -53,7 +72,7 @@ def write_figures(
     ax.axhline(params.z_touchdown, color="0.6", ls="--", lw=0.8, label="l0 sin(alpha)")
     ax.set(xlabel="x [m]", ylabel="z [m]", title=title)
     ax.legend(loc="lower right", fontsize="small")
-    paths.append(save_figure(fig, out / "slip_com_path.png"))
+    figs["slip_com_path"] = fig
 
     fig = Figure(figsize=(8, 3.5), layout="constrained")
     ax = fig.add_subplot()
@@ -63,7 +82,7 @@ def write_figures(
     ax.axhline(params.m * params.g, color="0.6", lw=0.8, label="m g")
     ax.set(xlabel="t [s]", ylabel="vertical GRF [N]", title="vertical ground reaction force")
     ax.legend(fontsize="small")
-    paths.append(save_figure(fig, out / "slip_grf.png"))
+    figs["slip_grf"] = fig
 
     pts, outcome = poincare_iterates(params, u + np.array(PERTURBATION), 60)
     fig = Figure(figsize=(5, 4.5), layout="constrained")
@@ -77,11 +96,16 @@ def write_figures(
             ax.plot([f.theta for f in sel], [f.z for f in sel], marker, label=label)
     ax.set(xlabel="theta [rad]", ylabel="z [m]", title="VLO Poincare section")
     ax.legend(fontsize="small")
-    paths.append(save_figure(fig, out / "slip_poincare.png"))
-    return paths
+    figs["slip_poincare"] = fig
+    return figs
 
 
 def write_gait_map_figure(gmap: GaitMap, path: str | Path) -> Path:
+    """Write `gait_map_figure` to `path`; returns the path."""
+    return save_figure(gait_map_figure(gmap), path)
+
+
+def gait_map_figure(gmap: GaitMap) -> Figure:
     """Mean speed where period-1 walking exists, stable cells marked, one panel per k."""
     import numpy as np
     from matplotlib.figure import Figure
@@ -99,4 +123,4 @@ def write_gait_map_figure(gmap: GaitMap, path: str | Path) -> Path:
         ax.plot(gmap.energies[c], gmap.alphas[b], "kx", label="unstable")
         ax.set(xlabel="E [J]", ylabel="alpha [rad]", title=f"period-1 walking, k = {k:g} N/m")
         ax.legend(fontsize="small", loc="upper left")
-    return save_figure(fig, path)
+    return fig

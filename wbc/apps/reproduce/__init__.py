@@ -16,6 +16,10 @@ what it shows, a comparison table of the SLIP and each solver, and per figure a
 paragraph comparing our numbers with what the paper describes. Independent runs go
 to a process pool. A run that falls or raises is reported with its outcome; it is
 never left out.
+
+The package is split by concern: `runs` (the plan, the pool, collecting results),
+`metrics` (the numbers computed from a run), `report` (the Markdown of ``report.md``)
+and `study` (`reproduce`: runs, figures, files); the names below are re-exported here.
 """
 
 from wbc.apps.reproduce.metrics import (
@@ -27,8 +31,16 @@ from wbc.apps.reproduce.metrics import (
     mean_gait,
     violations,
 )
-from wbc.apps.reproduce.report import CONVERGED, PAPER
-from wbc.apps.reproduce.runs import DEFAULT_STEPS, ENERGY_GAINS, ENERGY_SOLVERS, Run, plan
+from wbc.apps.reproduce.report import CONVERGED, PAPER, markdown
+from wbc.apps.reproduce.runs import (
+    DEFAULT_STEPS,
+    ENERGY_GAINS,
+    ENERGY_SOLVERS,
+    Run,
+    collect,
+    plan,
+    run_all,
+)
 from wbc.apps.reproduce.study import Study, reproduce
 
 __all__ = [
@@ -41,11 +53,14 @@ __all__ = [
     "PAPER",
     "Run",
     "Study",
+    "collect",
     "energy_jumps",
     "energy_rate",
     "height_deviation",
+    "markdown",
     "mean_gait",
     "plan",
     "reproduce",
+    "run_all",
     "violations",
 ]

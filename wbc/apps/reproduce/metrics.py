@@ -60,7 +60,8 @@ def violations(
     return dt * sum(int(e.details["samples"]) for e in episodes), peak
 
 
-def _touchdown_rows(result: WalkResult) -> list[int]:
+def touchdown_rows(result: WalkResult) -> list[int]:
+    """Rows of the controller log at each touchdown (those with a row before and after)."""
     t = result.controller_log["t"]
     rows = [int(np.searchsorted(t, e.t)) for e in result.log.events_of(EventKind.TOUCHDOWN)]
     return [j for j in rows if 2 <= j < len(t) - 1]
@@ -73,7 +74,7 @@ def energy_jumps(result: WalkResult) -> np.ndarray:
     kinetic-energy loss of eq. (6) (`StepMetrics.impact_energy_loss`).
     """
     e = result.controller_log["slip_energy"]
-    return np.array([e[j + 1] - e[j - 2] for j in _touchdown_rows(result)])
+    return np.array([e[j + 1] - e[j - 2] for j in touchdown_rows(result)])
 
 
 def energy_rate(result: WalkResult, guard: float = 2e-3) -> float:

@@ -4,28 +4,29 @@ the SLIP, and per figure what it shows and how our numbers compare with the pape
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
+from wbc.apps.output import markdown_table
 from wbc.apps.reproduce.metrics import (
     FORCE_TOL,
     LAST,
-    _touchdown_rows,
     energy_jumps,
     energy_rate,
     height_deviation,
     mean_gait,
+    touchdown_rows,
     violations,
 )
-from wbc.apps.reproduce.runs import ENERGY_SOLVERS, Run, _outcome, _touchdowns
+from wbc.apps.reproduce.runs import ENERGY_SOLVERS, Run, outcome_text, touchdowns_text
 from wbc.apps.walk import WalkResult
 from wbc.sim.gait import converged_fixed_point
 from wbc.sim.hybrid import EventKind, Outcome
-from wbc.sim.slip import SlipResult
-from wbc.sim.slip_poincare import GaitMetrics, gait_metrics
+from wbc.sim.slip import SlipParams, SlipResult
+from wbc.sim.slip_poincare import FixedPoint, GaitMetrics, gait_metrics
 from wbc.tasks.walking import SlipGait, WalkingParams
 
 PAPER = "Walking control of fully actuated robots based on the Bipedal SLIP model"
@@ -70,11 +71,6 @@ def _fp_text(fp, units: bool = True) -> str:
     return f"({z:.4f} m, {theta:.4f} rad)" if units else f"{z:.4f}, {theta:.4f}"
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
-
-
 def _img(paths: dict[str, Path], key: str, out: Path) -> str:
     p = paths.get(key)
     return f"![{key}]({p.relative_to(out).as_posix()})" if p is not None and p.exists() else ""
@@ -91,7 +87,7 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
         fix = s["fixed_point"] or {}
         nf = s["min_normal_force"]
         return [
-            f"{s['outcome']}, {_touchdowns(r)}, {len(r.steps)} VLO steps",
+            f"{s['outcome']}, {touchdowns_text(r)}, {len(r.steps)} VLO steps",
             f"{_fmt(fix.get('z'), '.4f')}, {_fmt(fix.get('theta'), '.4f')}",
             f"{_fmt(fix.get('z_spread'), '.1e')}, {_fmt(fix.get('theta_spread'), '.1e')}",
             _fmt(g["step_length"], ".4f"),
@@ -138,7 +134,7 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
     ] + ["–"] * 9
     cols = [slip_col] + [col(r) for r in main]
     header = ["", "SLIP"] + [r.name for r in main]
-    return _table(header, [[rows[i]] + [c[i] for c in cols] for i in range(len(rows))])
+    return markdown_table(header, [[rows[i]] + [c[i] for c in cols] for i in range(len(rows))])
 
 
 def _energy_table(runs: list[Run]) -> str:
@@ -155,7 +151,7 @@ def _energy_table(runs: list[Run]) -> str:
             [
                 run.name,
                 f"{r.params.k_E:g}",
-                f"{_outcome(r)}, {_touchdowns(r)}",
+                f"{outcome_text(r)}, {touchdowns_text(r)}",
                 _fmt(float(jumps.mean()) if len(jumps) else None, ".2f"),
                 _fmt(last, ".2f"),
                 _fmt(energy_rate(r), ".2f"),
@@ -171,7 +167,7 @@ def _energy_table(runs: list[Run]) -> str:
         "fitted rate k of dE/dt = k (E_d - E) [1/s]",
         "1/k_E [s]",
     ]
-    return _table(header, rows)
+    return markdown_table(header, rows)
 
 
 def _verdict(value: float, ref: float, more: str, less: str, tol: float = 0.02) -> str:
@@ -191,12 +187,42 @@ def _fell(run: Run) -> str:
     if r.outcome is Outcome.OK:
         return ""
     return (
-        f"`{run.name}` stopped with outcome `{_outcome(r)}` after {r.steps_completed}"
+        f"`{run.name}` stopped with outcome `{outcome_text(r)}` after {r.steps_completed}"
         f" touchdown(s) at t = {r.log.t[-1]:.2f} s, so it shows only that part. "
     )
 
 
-def _report(
+@dataclass
+class _Inputs:
+    """What the sections of the report read: the runs, the SLIP and the figures, and
+    what is derived from them once (`main`: each solver's run at the default k_E, `ok`:
+    those with a result, `solvers`: their names)."""
+
+    runs: list[Run]
+    gait: SlipGait
+    slip: SlipResult
+    paths: dict[str, Path]
+    out: Path
+    fp: FixedPoint = field(init=False)
+    sp: SlipParams = field(init=False)
+    slip_gm: GaitMetrics = field(init=False)
+    fp_text: str = field(init=False)
+    main: list[Run] = field(init=False)
+    ok: list[Run] = field(init=False)
+    solvers: list[str] = field(init=False)
+    k_default: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.fp, self.sp = self.gait.fixed_point, self.gait.params
+        self.slip_gm = gait_metrics(self.sp, self.fp.u)
+        self.fp_text = _fp_text(self.fp)
+        self.main = [r for r in self.runs if r.name == r.params.solver]
+        self.ok = [r for r in self.main if r.result is not None]
+        self.solvers = [r.name for r in self.main]
+        self.k_default = WalkingParams().k_E
+
+
+def markdown(
     runs: list[Run],
     gait: SlipGait,
     slip: SlipResult,
@@ -206,13 +232,34 @@ def _report(
     wall: float,
     out: Path,
 ) -> str:
-    fp, sp = gait.fixed_point, gait.params
-    slip_gm = gait_metrics(sp, fp.u)
-    fp_text = _fp_text(fp)
-    main = [r for r in runs if r.name == r.params.solver]
-    ok = [r for r in main if r.result is not None]
-    k_default = WalkingParams().k_E
-    solvers = [r.name for r in main]
+    """The text of ``report.md``: the header, the runs, the comparison with the SLIP and
+    one section per figure of the paper.
+
+    Args:
+        runs: the study's runs (`wbc.apps.reproduce.runs.plan`), done or failed.
+        gait: the SLIP template; slip: its reference run from the fixed point.
+        paths: the figures by key (``com_height``, ``energy_fl``, ...), linked relative
+            to `out`; a missing figure is left out.
+        steps, jobs, wall: steps per run, worker processes and the wall time [s].
+    """
+    c = _Inputs(runs, gait, slip, paths, out)
+    sections = (
+        _header(c, steps, jobs, wall),
+        _runs_section(c),
+        _comparison_section(c),
+        _fig6(c),
+        _fig7(c),
+        _fig8(c),
+        _fig9_10(c),
+        _fig11_12(c),
+        _fig13_14(c),
+    )
+    return "\n".join(x for s in sections for x in s if x) + "\n"
+
+
+def _header(c: _Inputs, steps: int, jobs: int, wall: float) -> list[str]:
+    """The title and what was run, with the SLIP's parameters."""
+    sp, solvers, fp_text, k_default = c.sp, c.solvers, c.fp_text, c.k_default
     s = []
     s.append(f'# Reproduction of "{PAPER}"\n')
     s.append(
@@ -226,9 +273,16 @@ def _report(
         " paper; they get the same figures. Timings were measured with the runs sharing"
         f" the machine's cores ({jobs} worker(s)), so they are upper bounds.\n"
     )
+    return s
+
+
+def _runs_section(c: _Inputs) -> list[str]:
+    """One row per run: settings, outcome, simulated and wall time."""
+    runs = c.runs
+    s = []
     s.append("## Runs\n")
     s.append(
-        _table(
+        markdown_table(
             ["run", "solver", "k_E [1/s]", "outcome", "touchdowns", "simulated [s]", "wall [s]"],
             [
                 [
@@ -244,6 +298,13 @@ def _report(
             ],
         )
     )
+    return s
+
+
+def _comparison_section(c: _Inputs) -> list[str]:
+    """The SLIP and each solver's default run side by side (`_comparison_table`)."""
+    main, ok, fp, slip_gm = c.main, c.ok, c.fp, c.slip_gm
+    s = []
     s.append("\n## Comparison with the SLIP\n")
     s.append(_comparison_table(main, fp, slip_gm))
     s.append(
@@ -262,8 +323,13 @@ def _report(
             + ", ".join(f"{p:.0f} N ({n})" for n, p in held.items() if p)
             + " in those 0.1 ms samples."
         )
+    return s
 
-    # --- Fig. 6
+
+def _fig6(c: _Inputs) -> list[str]:
+    """Fig. 6: configurations; per run its step length and swing-foot penetration."""
+    main, paths, out, solvers, slip_gm = c.main, c.paths, c.out, c.solvers, c.slip_gm
+    s = []
     s.append("\n## Fig. 6: configurations\n")
     s.append(
         "Stick figures of the robot every 50 ms over its first 4 steps, overlapped, with"
@@ -277,8 +343,8 @@ def _report(
             continue
         g = mean_gait(r.result)
         lines.append(
-            f"- `{r.name}`: {_touchdowns(r.result)}, outcome"
-            f" `{_outcome(r.result)}`; step length {_fmt(g['step_length'], '.3f')} m"
+            f"- `{r.name}`: {touchdowns_text(r.result)}, outcome"
+            f" `{outcome_text(r.result)}`; step length {_fmt(g['step_length'], '.3f')} m"
             f" (SLIP {slip_gm.step_length:.3f} m), swing foot at most"
             f" {1e3 * r.result.max_foot_penetration():.1f} mm under the ground."
         )
@@ -286,8 +352,13 @@ def _report(
         "\n**Ours vs the paper.** The paper's Fig. 6 is qualitative (a regular gait with a"
         " smooth CoM wave and foot arcs).\n\n" + "\n".join(lines)
     )
+    return s
 
-    # --- Fig. 7
+
+def _fig7(c: _Inputs) -> list[str]:
+    """Fig. 7: vertical CoM motion; per run its deviation from the SLIP and phase lag."""
+    main, ok, paths, out, slip, slip_gm, fp = c.main, c.ok, c.paths, c.out, c.slip, c.slip_gm, c.fp
+    s = []
     s.append("\n## Fig. 7: vertical CoM motion\n")
     s.append(
         "CoM height of the SLIP (black) and of each solver's run over the first 2.5 s;"
@@ -295,7 +366,7 @@ def _report(
     )
     s.append(_img(paths, "com_height", out))
     dev = {r.name: height_deviation(r.result, slip) for r in ok}
-    lines, shape, drift = [], {}, {}
+    lines, shape = [], {}
     for r in main:
         if r.result is None or not r.result.steps:
             extra = f" RMS deviation {1e3 * dev[r.name][0]:.1f} mm." if r.name in dev else ""
@@ -306,7 +377,6 @@ def _report(
         z_lo, z_hi = np.mean([x.z_min for x in tail]), np.mean([x.z_max for x in tail])
         shape[r.name] = max(abs(z_lo - slip_gm.z_min), abs(z_hi - slip_gm.z_max))
         lag = res.steps[-1].t_end - len(res.steps) * slip_gm.step_time
-        drift[r.name] = lag
         lines.append(
             f"- `{r.name}`: RMS deviation {1e3 * dev[r.name][0]:.1f} mm (max"
             f" {1e3 * dev[r.name][1]:.1f} mm) over {res.sim_time:.2f} s; VLO height"
@@ -341,8 +411,13 @@ def _report(
         " the energy lost at each impact; the simpler law deviates more but still walks"
         " quasi-periodically. Ours:\n\n" + "\n".join(lines) + "\n\n" + " ".join(notes)
     )
+    return s
 
-    # --- Fig. 8
+
+def _fig8(c: _Inputs) -> list[str]:
+    """Fig. 8: the SLIP's vertical GRF, CoM path and Poincare iterates, with its numbers."""
+    paths, out, slip, slip_gm, sp, fp = c.paths, c.out, c.slip, c.slip_gm, c.sp, c.fp
+    s = []
     single = (slip.grf_z > 0).sum(axis=1) == 1
     s.append("\n## Fig. 8: vertical GRF of the SLIP\n")
     s.append(
@@ -361,8 +436,13 @@ def _report(
         f" The fixed point is stable: Floquet multipliers of modulus"
         f" {max(abs(fp.eigenvalues)):.3f}."
     )
+    return s
 
-    # --- Fig. 9/10
+
+def _fig9_10(c: _Inputs) -> list[str]:
+    """Fig. 9/10: virtual spring forces; per run their range against the SLIP's."""
+    main, paths, out, solvers, slip = c.main, c.paths, c.out, c.solvers, c.slip
+    s = []
     s.append("\n## Fig. 9/10: virtual spring forces\n")
     s.append(
         "Vertical force of the template's springs evaluated on the robot's CoM state, per"
@@ -378,7 +458,7 @@ def _report(
         c = r.result.controller_log
         total = c["leg_force"].sum(axis=1)
         ref = np.interp(c["t"], slip.t, slip.grf_total)
-        rows = _touchdown_rows(r.result)
+        rows = touchdown_rows(r.result)
         engage = [c["leg_force"][j + 1].min() for j in rows]  # the new leg's first force
         span = float(np.ptp(total)) if len(total) else math.nan
         lines.append(
@@ -392,8 +472,14 @@ def _report(
         "\n**Ours vs the paper.** The paper: the force varies more for the multibody"
         " model than for the SLIP. Ours:\n\n" + "\n".join(lines)
     )
+    return s
 
-    # --- Fig. 11/12
+
+def _fig11_12(c: _Inputs) -> list[str]:
+    """Fig. 11/12: energy control; per run of the energy study its jumps and fitted rate."""
+    runs, ok, paths, out, solvers = c.runs, c.ok, c.paths, c.out, c.solvers
+    sp, k_default = c.sp, c.k_default
+    s = []
     s.append("\n## Fig. 11/12: energy control\n")
     s.append(
         "SLIP energy (kinetic + gravity + springs) of the robot's CoM state over time for"
@@ -430,8 +516,13 @@ def _report(
         " constant of eq. (15); the simpler law varies more but also compensates. Ours:"
         "\n\n" + "\n".join(lines) + "\n\n" + _impact_note(ok) + _energy_table(study)
     )
+    return s
 
-    # --- Fig. 13/14
+
+def _fig13_14(c: _Inputs) -> list[str]:
+    """Fig. 13/14: Poincare section; per run its converged VLO point and a verdict."""
+    main, paths, out, solvers, fp, fp_text = c.main, c.paths, c.out, c.solvers, c.fp, c.fp_text
+    s = []
     s.append("\n## Fig. 13/14: Poincare section\n")
     s.append(
         "The VLO iterates (z, theta) of each solver's run in order (colour = VLO number,"
@@ -470,4 +561,4 @@ def _report(
         " converging = the theta spread at least halved since the first ones):\n\n"
         + "\n".join(lines)
     )
-    return "\n".join(x for x in s if x) + "\n"
+    return s

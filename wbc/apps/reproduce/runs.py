@@ -1,10 +1,11 @@
 """The runs of the paper reproduction: the plan (each solver, then the energy study),
-one run in a worker process, and collecting its result or its error."""
+running them on a process pool, and collecting each result or its error."""
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 
 from wbc import checks
@@ -13,8 +14,7 @@ from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.tasks.walking import SOLVER_NAMES, SlipGait, WalkingParams
 
 #: steps per run by default: with 20, fl, wqp and hqp converge on the VLO section within
-#: the run (15 left them settling, nullspace not yet converging); 4.2 min on 2 idle
-#: cores (2026-12-18), 10.5 min when the cores were shared with other jobs
+#: the run (15 left them settling, nullspace not yet converging)
 DEFAULT_STEPS = 20
 #: energy gains of the Fig. 11/12 study [1/s] (module docstring)
 ENERGY_GAINS = (0.0, 2.0, 10.0)
@@ -45,7 +45,7 @@ class Run:
     def outcome(self) -> str:
         if self.result is None:
             return f"error ({self.error})" if self.error else "not run"
-        return _outcome(self.result)
+        return outcome_text(self.result)
 
 
 def plan(
@@ -81,20 +81,18 @@ def _walk(name: str, params: WalkingParams, steps: int, gait: SlipGait, lines: b
     return walk(params, steps, gait=gait, progress=say)
 
 
-def _outcome(result: WalkResult) -> str:
+def outcome_text(result: WalkResult) -> str:
+    """The run's outcome (``ok``, ``fall``, ...; ``running`` if it has none yet)."""
     return result.outcome.value if result.outcome is not None else "running"
 
 
-def _touchdowns(result: WalkResult) -> str:
+def touchdowns_text(result: WalkResult) -> str:
+    """``"1 touchdown"``, ``"3 touchdowns"``."""
     n = result.steps_completed
     return f"{n} touchdown" + "s" * (n != 1)
 
 
-def _stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
-
-
-def _collect(run: Run, result: Callable[[], WalkResult]) -> None:
+def collect(run: Run, result: Callable[[], WalkResult]) -> None:
     """Store a run's result, or its exception: one failing run must not end the study."""
     try:
         done = result()
@@ -102,3 +100,32 @@ def _collect(run: Run, result: Callable[[], WalkResult]) -> None:
         run.result = done
     except Exception as exc:  # reported in the table, never hidden
         run.error = f"{type(exc).__name__}: {exc}"
+
+
+def run_all(
+    runs: list[Run],
+    steps: int,
+    gait: SlipGait,
+    jobs: int,
+    finished: Callable[[Run, int], None],
+    step_lines: bool = True,
+) -> None:
+    """Walk every run for `steps` steps on `jobs` worker processes (1 = in this process)
+    and `collect` each; `finished(run, count)` is called as each one ends.
+
+    The slow solvers start first (`_COST`); `step_lines` lets the runs print their
+    per-step lines to stderr.
+    """
+    order = sorted(runs, key=lambda r: -_COST[r.params.solver])
+    if jobs == 1:
+        for done, run in enumerate(order, 1):
+            collect(run, lambda run=run: _walk(run.name, run.params, steps, gait, step_lines))
+            finished(run, done)
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futures = {
+                pool.submit(_walk, r.name, r.params, steps, gait, step_lines): r for r in order
+            }
+            for done, fut in enumerate(as_completed(futures), 1):
+                collect(futures[fut], fut.result)
+                finished(futures[fut], done)

@@ -5,26 +5,24 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from matplotlib.figure import Figure
+
 from wbc import checks
 from wbc.apps import figures
-from wbc.apps.output import json_safe
-from wbc.apps.reproduce.report import _report
+from wbc.apps.output import json_safe, progress_to_stderr, save_figure
+from wbc.apps.reproduce.report import markdown
 from wbc.apps.reproduce.runs import (
-    _COST,
     DEFAULT_STEPS,
     ENERGY_GAINS,
     Run,
-    _collect,
-    _outcome,
-    _stderr,
-    _touchdowns,
-    _walk,
+    outcome_text,
     plan,
+    run_all,
+    touchdowns_text,
 )
 from wbc.exceptions import InvalidParameterError
 from wbc.sim.slip import SlipResult
@@ -78,7 +76,7 @@ def reproduce(
         if value != int(value):
             raise InvalidParameterError(f"{name} must be a whole number, got {value!r}")
     steps, jobs = int(steps), int(jobs)
-    say = progress or _stderr
+    say = progress or progress_to_stderr
     runs = plan(solvers, energy_gains)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -88,7 +86,8 @@ def reproduce(
     def finished(run: Run, done: int) -> None:
         r = run.result
         what = (
-            f"{_outcome(r)}, {_touchdowns(r)}, {r.sim_time:.2f} s simulated in {r.wall_time:.0f} s"
+            f"{outcome_text(r)}, {touchdowns_text(r)}, {r.sim_time:.2f} s simulated in"
+            f" {r.wall_time:.0f} s"
             if r is not None
             else run.outcome
         )
@@ -97,24 +96,13 @@ def reproduce(
             f" (elapsed {time.perf_counter() - t0:.0f} s)"
         )
 
-    order = sorted(runs, key=lambda r: -_COST[r.params.solver])
-    if jobs == 1:
-        for done, run in enumerate(order, 1):
-            _collect(run, lambda run=run: _walk(run.name, run.params, steps, gait, step_lines))
-            finished(run, done)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {
-                pool.submit(_walk, r.name, r.params, steps, gait, step_lines): r for r in order
-            }
-            for done, fut in enumerate(as_completed(futures), 1):
-                _collect(futures[fut], fut.result)
-                finished(futures[fut], done)
+    run_all(runs, steps, gait, jobs, finished, step_lines)
 
     done_runs = [r for r in runs if r.result is not None]
     duration = max((r.result.sim_time for r in done_runs), default=1.0)
     slip = figures.slip_reference(gait, duration)
-    paths = _figures(runs, gait, slip, out, steps)
+    figs = _figures(runs, gait, slip, steps)
+    paths = {name: save_figure(fig, out / f"{name}.png") for name, fig in figs}
     if save_logs:
         (out / "logs").mkdir(exist_ok=True)
         for r in done_runs:
@@ -123,33 +111,27 @@ def reproduce(
     (out / "summary.json").write_text(json.dumps(json_safe(summaries), indent=1))
     wall = time.perf_counter() - t0
     report = out / "report.md"
-    report.write_text(_report(runs, gait, slip, paths, steps, jobs, wall, out))
+    report.write_text(markdown(runs, gait, slip, paths, steps, jobs, wall, out))
     say(f"[reproduce] wrote {report} ({wall:.0f} s)")
     return Study(report=report, runs=runs, wall_time=wall, figures=list(paths.values()))
 
 
 def _figures(
-    runs: list[Run], gait: SlipGait, slip: SlipResult, out: Path, steps: int
-) -> dict[str, Path]:
-    """Every figure of the study, keyed ``<kind>`` or ``<kind>_<solver>``."""
+    runs: list[Run], gait: SlipGait, slip: SlipResult, steps: int
+) -> Iterator[tuple[str, Figure]]:
+    """Every figure of the study, one at a time, named ``<kind>`` or ``<kind>_<solver>``
+    (its file stem)."""
     main = {r.params.solver: r.result for r in runs if r.name == r.params.solver and r.result}
-    paths = {
-        "com_height": figures.com_height(list(main.values()), slip, out / "com_height.png"),
-        "slip_grf": figures.slip_grf(gait, out, steps=min(steps, 6)),
-    }
-    for name in ("slip_com_path", "slip_poincare"):  # written along with slip_grf.png
-        paths[name] = out / f"{name}.png"
+    yield "com_height", figures.com_height(list(main.values()), slip)
+    slip_figures = figures.slip_grf(gait, steps=min(steps, 6))  # Fig. 8 and the SLIP's others
+    yield "slip_grf", slip_figures.pop("slip_grf")
+    yield from slip_figures.items()
     for solver, result in main.items():
         study = sorted(
             (r.result for r in runs if r.params.solver == solver and r.result),
             key=lambda r: r.params.k_E,
         )
-        paths[f"configurations_{solver}"] = figures.configurations(
-            result, out / f"configurations_{solver}.png"
-        )
-        paths[f"spring_forces_{solver}"] = figures.spring_forces(
-            result, out / f"spring_forces_{solver}.png", slip
-        )
-        paths[f"energy_{solver}"] = figures.energy(study, out / f"energy_{solver}.png")
-        paths[f"poincare_{solver}"] = figures.poincare(result, out / f"poincare_{solver}.png")
-    return paths
+        yield f"configurations_{solver}", figures.configurations(result)
+        yield f"spring_forces_{solver}", figures.spring_forces(result, slip)
+        yield f"energy_{solver}", figures.energy(study)
+        yield f"poincare_{solver}", figures.poincare(result)

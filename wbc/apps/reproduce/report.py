@@ -1,364 +1,37 @@
-"""The paper's simulation study (Sec. V, Fig. 6-14) in one call, with a Markdown report.
-
-`reproduce` runs
-
-* the SLIP reference from its VLO fixed point (Table I);
-* every solver at the default energy gain k_E (``WalkingParams().k_E``);
-* the energy study of Fig. 11/12: ``fl`` and ``nullspace`` again at each gain of
-  `energy_gains`. The defaults k_E = 0, 2 and 10 1/s (time constants 1/k_E of
-  eq. (15): none, 0.5 s and 0.1 s, against a step time of about 0.45 s) show the
-  uncontrolled energy loss, a recovery that spans about one step and one that is
-  done within a quarter of a step; with the default 5 1/s (0.2 s) the figure has
-  four lines;
-
-then draws the figures (`wbc.apps.figures`) and writes ``report.md``: every figure,
-what it shows, a comparison table of the SLIP and each solver, and per figure a
-paragraph comparing our numbers with what the paper describes. Independent runs go
-to a process pool. A run that falls or raises is reported with its outcome; it is
-never left out.
-"""
+"""The report of the paper reproduction (``report.md``): the runs, the comparison with
+the SLIP, and per figure what it shows and how our numbers compare with the paper's."""
 
 from __future__ import annotations
 
-import json
 import math
-import sys
-import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
-from wbc import checks
-from wbc.apps import figures
-from wbc.apps.output import json_safe
-from wbc.apps.walk import WalkResult, walk
-from wbc.exceptions import InvalidParameterError, UnknownNameError
+from wbc.apps.output import markdown_table
+from wbc.apps.reproduce.metrics import (
+    FORCE_TOL,
+    LAST,
+    energy_jumps,
+    energy_rate,
+    height_deviation,
+    mean_gait,
+    touchdown_rows,
+    violations,
+)
+from wbc.apps.reproduce.runs import ENERGY_SOLVERS, Run, outcome_text, touchdowns_text
+from wbc.apps.walk import WalkResult
 from wbc.sim.gait import converged_fixed_point
 from wbc.sim.hybrid import EventKind, Outcome
-from wbc.sim.slip import SlipResult
-from wbc.sim.slip_poincare import GaitMetrics, gait_metrics
-from wbc.tasks.walking import SOLVER_NAMES, SlipGait, WalkingParams, slip_gait
+from wbc.sim.slip import SlipParams, SlipResult
+from wbc.sim.slip_poincare import FixedPoint, GaitMetrics, gait_metrics
+from wbc.tasks.walking import SlipGait, WalkingParams
 
 PAPER = "Walking control of fully actuated robots based on the Bipedal SLIP model"
-#: steps per run by default: with 20, fl, wqp and hqp converge on the VLO section within
-#: the run (15 left them settling, nullspace not yet converging); 4.2 min on 2 idle
-#: cores (2026-12-18), 10.5 min when the cores were shared with other jobs
-DEFAULT_STEPS = 20
-#: energy gains of the Fig. 11/12 study [1/s] (module docstring)
-ENERGY_GAINS = (0.0, 2.0, 10.0)
-#: the solvers of the paper's energy study (Fig. 11: fl, Fig. 12: nullspace)
-ENERGY_SOLVERS = ("fl", "nullspace")
-#: relative cost per step, to start the slow runs first (measured, 2 cores)
-_COST = {"wqp": 3.0, "hqp": 2.0, "nullspace": 1.5, "fl": 1.0}
-#: contact-force violations up to this are round-off, not physics [N]
-FORCE_TOL = 1.0
-#: steps averaged for the converged gait (fixed point, step length, speed)
-LAST = 5
 #: a VLO sequence with spreads below these has converged [m], [rad]
 CONVERGED = (1e-3, 1e-2)
-
-
-@dataclass
-class Run:
-    """One closed-loop run of the study: its settings and, once done, its result.
-
-    Attributes:
-        name: file-name key (``fl``, ``fl_kE2``, ...).
-        params: the controller settings.
-        result: the finished run (None if it raised).
-        error: the exception text of a run that raised.
-    """
-
-    name: str
-    params: WalkingParams
-    result: WalkResult | None = None
-    error: str | None = None
-    summary: dict = field(default_factory=dict)
-
-    @property
-    def outcome(self) -> str:
-        if self.result is None:
-            return f"error ({self.error})" if self.error else "not run"
-        return _outcome(self.result)
-
-
-@dataclass
-class Study:
-    """What `reproduce` made: the report, the runs and the total wall time [s]."""
-
-    report: Path
-    runs: list[Run]
-    wall_time: float
-    figures: list[Path] = field(default_factory=list)
-
-
-def plan(
-    solvers: Sequence[str], energy_gains: Sequence[float], base: WalkingParams | None = None
-) -> list[Run]:
-    """The runs of the study: each solver at base.k_E, then the energy study.
-
-    Raises:
-        UnknownNameError: an unknown solver; InvalidParameterError: a bad gain or no
-            solver.
-    """
-    base = base or WalkingParams()
-    if not solvers:
-        raise InvalidParameterError("solvers must name at least one of " + ", ".join(SOLVER_NAMES))
-    for s in solvers:
-        if s not in SOLVER_NAMES:
-            raise UnknownNameError("solver", s, SOLVER_NAMES)
-    runs = [Run(s, base.with_solver(s)) for s in dict.fromkeys(solvers)]
-    for s in (s for s in ENERGY_SOLVERS if s in solvers):
-        for k in dict.fromkeys(checks.nonnegative("energy gain", k, "[1/s]") for k in energy_gains):
-            if k != base.k_E:
-                runs.append(Run(f"{s}_kE{k:g}", base.with_solver(s, k_E=k)))
-    return runs
-
-
-def _walk(name: str, params: WalkingParams, steps: int, gait: SlipGait, lines: bool) -> WalkResult:
-    """One run (in a worker process); its per-step lines go to stderr, tagged by name."""
-
-    def say(line: str) -> None:
-        if lines:
-            print(f"[{name}] " + line.removeprefix(f"[{params.solver}] "), file=sys.stderr)
-
-    return walk(params, steps, gait=gait, progress=say)
-
-
-def _outcome(result: WalkResult) -> str:
-    return result.outcome.value if result.outcome is not None else "running"
-
-
-def _touchdowns(result: WalkResult) -> str:
-    n = result.steps_completed
-    return f"{n} touchdown" + "s" * (n != 1)
-
-
-def _stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
-
-
-def reproduce(
-    out_dir: str | Path = "results",
-    steps: int = DEFAULT_STEPS,
-    solvers: Sequence[str] = SOLVER_NAMES,
-    energy_gains: Sequence[float] = ENERGY_GAINS,
-    jobs: int = 2,
-    progress: Callable[[str], None] | None = None,
-    *,
-    step_lines: bool = True,
-    save_logs: bool = True,
-) -> Study:
-    """Run the paper's study and write its figures and ``report.md`` to `out_dir`.
-
-    Args:
-        out_dir: output folder (created); figures, ``report.md``, ``summary.json``
-            and (with `save_logs`) the runs' logs ``logs/<run>.npz``.
-        steps: steps per run.
-        solvers: solvers to compare (the energy study runs for fl and nullspace).
-        energy_gains: gains k_E of the energy study [1/s].
-        jobs: worker processes for the runs (1 = in this process).
-        progress: called with one line per finished run (default: stderr).
-        step_lines: let the runs print their per-step lines to stderr.
-        save_logs: save each run's `SimLog`.
-
-    Returns:
-        The study: the path of ``report.md``, the runs, the wall time.
-
-    Raises:
-        InvalidParameterError, UnknownNameError: bad steps, jobs, solvers or gains.
-    """
-    t0 = time.perf_counter()
-    steps = checks.positive("steps", steps)
-    jobs = checks.positive("jobs", jobs)
-    for name, value in (("steps", steps), ("jobs", jobs)):
-        if value != int(value):
-            raise InvalidParameterError(f"{name} must be a whole number, got {value!r}")
-    steps, jobs = int(steps), int(jobs)
-    say = progress or _stderr
-    runs = plan(solvers, energy_gains)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    gait = slip_gait()
-    say(f"[reproduce] {len(runs)} runs of {steps} steps with {jobs} job(s) -> {out}")
-
-    def finished(run: Run, done: int) -> None:
-        r = run.result
-        what = (
-            f"{_outcome(r)}, {_touchdowns(r)}, {r.sim_time:.2f} s simulated in {r.wall_time:.0f} s"
-            if r is not None
-            else run.outcome
-        )
-        say(
-            f"[reproduce] {done}/{len(runs)} {run.name}: {what}"
-            f" (elapsed {time.perf_counter() - t0:.0f} s)"
-        )
-
-    order = sorted(runs, key=lambda r: -_COST[r.params.solver])
-    if jobs == 1:
-        for done, run in enumerate(order, 1):
-            _collect(run, lambda run=run: _walk(run.name, run.params, steps, gait, step_lines))
-            finished(run, done)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            futures = {
-                pool.submit(_walk, r.name, r.params, steps, gait, step_lines): r for r in order
-            }
-            for done, fut in enumerate(as_completed(futures), 1):
-                _collect(futures[fut], fut.result)
-                finished(futures[fut], done)
-
-    done_runs = [r for r in runs if r.result is not None]
-    duration = max((r.result.sim_time for r in done_runs), default=1.0)
-    slip = figures.slip_reference(gait, duration)
-    paths = _figures(runs, gait, slip, out, steps)
-    if save_logs:
-        (out / "logs").mkdir(exist_ok=True)
-        for r in done_runs:
-            r.result.log.save(out / "logs" / f"{r.name}.npz")
-    summaries = {r.name: r.summary if r.result else {"error": r.error} for r in runs}
-    (out / "summary.json").write_text(json.dumps(json_safe(summaries), indent=1))
-    wall = time.perf_counter() - t0
-    report = out / "report.md"
-    report.write_text(_report(runs, gait, slip, paths, steps, jobs, wall, out))
-    say(f"[reproduce] wrote {report} ({wall:.0f} s)")
-    return Study(report=report, runs=runs, wall_time=wall, figures=list(paths.values()))
-
-
-def _collect(run: Run, result: Callable[[], WalkResult]) -> None:
-    """Store a run's result, or its exception: one failing run must not end the study."""
-    try:
-        done = result()
-        run.summary = done.summary()
-        run.result = done
-    except Exception as exc:  # reported in the table, never hidden
-        run.error = f"{type(exc).__name__}: {exc}"
-
-
-# ------------------------------------------------------------------------ figures
-
-
-def _figures(
-    runs: list[Run], gait: SlipGait, slip: SlipResult, out: Path, steps: int
-) -> dict[str, Path]:
-    """Every figure of the study, keyed ``<kind>`` or ``<kind>_<solver>``."""
-    main = {r.params.solver: r.result for r in runs if r.name == r.params.solver and r.result}
-    paths = {
-        "com_height": figures.com_height(list(main.values()), slip, out / "com_height.png"),
-        "slip_grf": figures.slip_grf(gait, out, steps=min(steps, 6)),
-    }
-    for name in ("slip_com_path", "slip_poincare"):  # written along with slip_grf.png
-        paths[name] = out / f"{name}.png"
-    for solver, result in main.items():
-        study = sorted(
-            (r.result for r in runs if r.params.solver == solver and r.result),
-            key=lambda r: r.params.k_E,
-        )
-        paths[f"configurations_{solver}"] = figures.configurations(
-            result, out / f"configurations_{solver}.png"
-        )
-        paths[f"spring_forces_{solver}"] = figures.spring_forces(
-            result, out / f"spring_forces_{solver}.png", slip
-        )
-        paths[f"energy_{solver}"] = figures.energy(study, out / f"energy_{solver}.png")
-        paths[f"poincare_{solver}"] = figures.poincare(result, out / f"poincare_{solver}.png")
-    return paths
-
-
-# ------------------------------------------------------------------------ numbers
-
-
-def mean_gait(result: WalkResult, last: int = LAST) -> dict[str, float]:
-    """Step length [m], step time [s] and speed [m/s] averaged over the last steps."""
-    tail = result.steps[-last:]
-    if not tail:
-        return {"step_length": math.nan, "step_time": math.nan, "speed": math.nan}
-    return {
-        "step_length": float(np.mean([s.step_length for s in tail])),
-        "step_time": float(np.mean([s.step_time for s in tail])),
-        "speed": float(np.mean([s.step_length / s.step_time for s in tail])),
-    }
-
-
-def violations(
-    result: WalkResult,
-    kind: EventKind = EventKind.UNILATERAL_VIOLATION,
-    tol: float = FORCE_TOL,
-    held: bool = False,
-) -> tuple[float, float]:
-    """Duration [s] and peak [N] of the plant's violation episodes of one kind.
-
-    Uses the plant's own episodes (`wbc.sim.hybrid.EventKind`): a pulling contact
-    (UNILATERAL_VIOLATION, peak = the pull) or a force outside the friction cone
-    (FRICTION_VIOLATION, peak = the excess). Episodes whose peak is at most `tol`
-    [N] are round-off of the constrained solve and are left out. So are (unless
-    `held`, which selects only them) the one-sample episodes of a touchdown's control
-    period: its torque was computed for single support and is held (zero-order hold)
-    after the impact, before the controller sees the new contact.
-    """
-    log = result.log
-    dt = log.meta.get("config", {}).get("control_period") or float(np.median(np.diff(log.t)))
-    touchdowns = [e.t for e in log.events_of(EventKind.TOUCHDOWN)]
-
-    def in_touchdown_period(e) -> bool:
-        return int(e.details["samples"]) == 1 and any(0.0 <= e.t - t < dt for t in touchdowns)
-
-    episodes = [
-        e for e in log.events_of(kind) if e.details["peak"] > tol and in_touchdown_period(e) == held
-    ]
-    peak = max((float(e.details["peak"]) for e in episodes), default=0.0)
-    return dt * sum(int(e.details["samples"]) for e in episodes), peak
-
-
-def _touchdown_rows(result: WalkResult) -> list[int]:
-    t = result.controller_log["t"]
-    rows = [int(np.searchsorted(t, e.t)) for e in result.log.events_of(EventKind.TOUCHDOWN)]
-    return [j for j in rows if 2 <= j < len(t) - 1]
-
-
-def energy_jumps(result: WalkResult) -> np.ndarray:
-    """Change of the SLIP energy of the CoM state across each touchdown [J].
-
-    The impulse changes the CoM velocity, so this differs from the robot's
-    kinetic-energy loss of eq. (6) (`StepMetrics.impact_energy_loss`).
-    """
-    e = result.controller_log["slip_energy"]
-    return np.array([e[j + 1] - e[j - 2] for j in _touchdown_rows(result)])
-
-
-def energy_rate(result: WalkResult, guard: float = 2e-3) -> float:
-    """Least-squares rate k of dE/dt = k (E_d - E) away from contact events [1/s].
-
-    Eq. (15) makes it k_E when the CoM follows the template exactly; `guard` [s]
-    around each touchdown and take-off is left out (the jumps of the impacts).
-    """
-    c, p = result.controller_log, result.params
-    t, e = c["t"], c["slip_energy"]
-    if len(t) < 3:
-        return math.nan
-    err = (p.E_d if p.E_d is not None else result.gait.params.E) - e
-    rate = np.gradient(e, t)
-    keep = np.ones(len(t), dtype=bool)
-    for ev in result.log.events:
-        if ev.kind in (EventKind.TOUCHDOWN, EventKind.TAKEOFF):
-            keep &= np.abs(t - ev.t) > guard
-    den = float(err[keep] @ err[keep])
-    return float(rate[keep] @ err[keep]) / den if den > 0 else math.nan
-
-
-def height_deviation(result: WalkResult, slip: SlipResult) -> tuple[float, float]:
-    """RMS and max of |z - z_SLIP| at equal times over the run [m]."""
-    t, z = result.log.t, result.log.com[:, 1]
-    inside = t <= slip.t[-1]
-    dz = z[inside] - np.interp(t[inside], slip.t, slip.x[:, 1])
-    return float(np.sqrt(np.mean(dz**2))), float(np.max(np.abs(dz)))
-
-
-# ------------------------------------------------------------------------ report
 
 
 def _fmt(x: float | None, spec: str = ".3f") -> str:
@@ -398,11 +71,6 @@ def _fp_text(fp, units: bool = True) -> str:
     return f"({z:.4f} m, {theta:.4f} rad)" if units else f"{z:.4f}, {theta:.4f}"
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
-
-
 def _img(paths: dict[str, Path], key: str, out: Path) -> str:
     p = paths.get(key)
     return f"![{key}]({p.relative_to(out).as_posix()})" if p is not None and p.exists() else ""
@@ -419,7 +87,7 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
         fix = s["fixed_point"] or {}
         nf = s["min_normal_force"]
         return [
-            f"{s['outcome']}, {_touchdowns(r)}, {len(r.steps)} VLO steps",
+            f"{s['outcome']}, {touchdowns_text(r)}, {len(r.steps)} VLO steps",
             f"{_fmt(fix.get('z'), '.4f')}, {_fmt(fix.get('theta'), '.4f')}",
             f"{_fmt(fix.get('z_spread'), '.1e')}, {_fmt(fix.get('theta_spread'), '.1e')}",
             _fmt(g["step_length"], ".4f"),
@@ -466,7 +134,7 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
     ] + ["–"] * 9
     cols = [slip_col] + [col(r) for r in main]
     header = ["", "SLIP"] + [r.name for r in main]
-    return _table(header, [[rows[i]] + [c[i] for c in cols] for i in range(len(rows))])
+    return markdown_table(header, [[rows[i]] + [c[i] for c in cols] for i in range(len(rows))])
 
 
 def _energy_table(runs: list[Run]) -> str:
@@ -483,7 +151,7 @@ def _energy_table(runs: list[Run]) -> str:
             [
                 run.name,
                 f"{r.params.k_E:g}",
-                f"{_outcome(r)}, {_touchdowns(r)}",
+                f"{outcome_text(r)}, {touchdowns_text(r)}",
                 _fmt(float(jumps.mean()) if len(jumps) else None, ".2f"),
                 _fmt(last, ".2f"),
                 _fmt(energy_rate(r), ".2f"),
@@ -499,7 +167,7 @@ def _energy_table(runs: list[Run]) -> str:
         "fitted rate k of dE/dt = k (E_d - E) [1/s]",
         "1/k_E [s]",
     ]
-    return _table(header, rows)
+    return markdown_table(header, rows)
 
 
 def _verdict(value: float, ref: float, more: str, less: str, tol: float = 0.02) -> str:
@@ -519,12 +187,42 @@ def _fell(run: Run) -> str:
     if r.outcome is Outcome.OK:
         return ""
     return (
-        f"`{run.name}` stopped with outcome `{_outcome(r)}` after {r.steps_completed}"
+        f"`{run.name}` stopped with outcome `{outcome_text(r)}` after {r.steps_completed}"
         f" touchdown(s) at t = {r.log.t[-1]:.2f} s, so it shows only that part. "
     )
 
 
-def _report(
+@dataclass
+class _Inputs:
+    """What the sections of the report read: the runs, the SLIP and the figures, and
+    what is derived from them once (`main`: each solver's run at the default k_E, `ok`:
+    those with a result, `solvers`: their names)."""
+
+    runs: list[Run]
+    gait: SlipGait
+    slip: SlipResult
+    paths: dict[str, Path]
+    out: Path
+    fp: FixedPoint = field(init=False)
+    sp: SlipParams = field(init=False)
+    slip_gm: GaitMetrics = field(init=False)
+    fp_text: str = field(init=False)
+    main: list[Run] = field(init=False)
+    ok: list[Run] = field(init=False)
+    solvers: list[str] = field(init=False)
+    k_default: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.fp, self.sp = self.gait.fixed_point, self.gait.params
+        self.slip_gm = gait_metrics(self.sp, self.fp.u)
+        self.fp_text = _fp_text(self.fp)
+        self.main = [r for r in self.runs if r.name == r.params.solver]
+        self.ok = [r for r in self.main if r.result is not None]
+        self.solvers = [r.name for r in self.main]
+        self.k_default = WalkingParams().k_E
+
+
+def markdown(
     runs: list[Run],
     gait: SlipGait,
     slip: SlipResult,
@@ -534,13 +232,34 @@ def _report(
     wall: float,
     out: Path,
 ) -> str:
-    fp, sp = gait.fixed_point, gait.params
-    slip_gm = gait_metrics(sp, fp.u)
-    fp_text = _fp_text(fp)
-    main = [r for r in runs if r.name == r.params.solver]
-    ok = [r for r in main if r.result is not None]
-    k_default = WalkingParams().k_E
-    solvers = [r.name for r in main]
+    """The text of ``report.md``: the header, the runs, the comparison with the SLIP and
+    one section per figure of the paper.
+
+    Args:
+        runs: the study's runs (`wbc.apps.reproduce.runs.plan`), done or failed.
+        gait: the SLIP template; slip: its reference run from the fixed point.
+        paths: the figures by key (``com_height``, ``energy_fl``, ...), linked relative
+            to `out`; a missing figure is left out.
+        steps, jobs, wall: steps per run, worker processes and the wall time [s].
+    """
+    c = _Inputs(runs, gait, slip, paths, out)
+    sections = (
+        _header(c, steps, jobs, wall),
+        _runs_section(c),
+        _comparison_section(c),
+        _fig6(c),
+        _fig7(c),
+        _fig8(c),
+        _fig9_10(c),
+        _fig11_12(c),
+        _fig13_14(c),
+    )
+    return "\n".join(x for s in sections for x in s if x) + "\n"
+
+
+def _header(c: _Inputs, steps: int, jobs: int, wall: float) -> list[str]:
+    """The title and what was run, with the SLIP's parameters."""
+    sp, solvers, fp_text, k_default = c.sp, c.solvers, c.fp_text, c.k_default
     s = []
     s.append(f'# Reproduction of "{PAPER}"\n')
     s.append(
@@ -554,9 +273,16 @@ def _report(
         " paper; they get the same figures. Timings were measured with the runs sharing"
         f" the machine's cores ({jobs} worker(s)), so they are upper bounds.\n"
     )
+    return s
+
+
+def _runs_section(c: _Inputs) -> list[str]:
+    """One row per run: settings, outcome, simulated and wall time."""
+    runs = c.runs
+    s = []
     s.append("## Runs\n")
     s.append(
-        _table(
+        markdown_table(
             ["run", "solver", "k_E [1/s]", "outcome", "touchdowns", "simulated [s]", "wall [s]"],
             [
                 [
@@ -572,6 +298,13 @@ def _report(
             ],
         )
     )
+    return s
+
+
+def _comparison_section(c: _Inputs) -> list[str]:
+    """The SLIP and each solver's default run side by side (`_comparison_table`)."""
+    main, ok, fp, slip_gm = c.main, c.ok, c.fp, c.slip_gm
+    s = []
     s.append("\n## Comparison with the SLIP\n")
     s.append(_comparison_table(main, fp, slip_gm))
     s.append(
@@ -590,8 +323,13 @@ def _report(
             + ", ".join(f"{p:.0f} N ({n})" for n, p in held.items() if p)
             + " in those 0.1 ms samples."
         )
+    return s
 
-    # --- Fig. 6
+
+def _fig6(c: _Inputs) -> list[str]:
+    """Fig. 6: configurations; per run its step length and swing-foot penetration."""
+    main, paths, out, solvers, slip_gm = c.main, c.paths, c.out, c.solvers, c.slip_gm
+    s = []
     s.append("\n## Fig. 6: configurations\n")
     s.append(
         "Stick figures of the robot every 50 ms over its first 4 steps, overlapped, with"
@@ -605,8 +343,8 @@ def _report(
             continue
         g = mean_gait(r.result)
         lines.append(
-            f"- `{r.name}`: {_touchdowns(r.result)}, outcome"
-            f" `{_outcome(r.result)}`; step length {_fmt(g['step_length'], '.3f')} m"
+            f"- `{r.name}`: {touchdowns_text(r.result)}, outcome"
+            f" `{outcome_text(r.result)}`; step length {_fmt(g['step_length'], '.3f')} m"
             f" (SLIP {slip_gm.step_length:.3f} m), swing foot at most"
             f" {1e3 * r.result.max_foot_penetration():.1f} mm under the ground."
         )
@@ -614,8 +352,13 @@ def _report(
         "\n**Ours vs the paper.** The paper's Fig. 6 is qualitative (a regular gait with a"
         " smooth CoM wave and foot arcs).\n\n" + "\n".join(lines)
     )
+    return s
 
-    # --- Fig. 7
+
+def _fig7(c: _Inputs) -> list[str]:
+    """Fig. 7: vertical CoM motion; per run its deviation from the SLIP and phase lag."""
+    main, ok, paths, out, slip, slip_gm, fp = c.main, c.ok, c.paths, c.out, c.slip, c.slip_gm, c.fp
+    s = []
     s.append("\n## Fig. 7: vertical CoM motion\n")
     s.append(
         "CoM height of the SLIP (black) and of each solver's run over the first 2.5 s;"
@@ -623,7 +366,7 @@ def _report(
     )
     s.append(_img(paths, "com_height", out))
     dev = {r.name: height_deviation(r.result, slip) for r in ok}
-    lines, shape, drift = [], {}, {}
+    lines, shape = [], {}
     for r in main:
         if r.result is None or not r.result.steps:
             extra = f" RMS deviation {1e3 * dev[r.name][0]:.1f} mm." if r.name in dev else ""
@@ -634,7 +377,6 @@ def _report(
         z_lo, z_hi = np.mean([x.z_min for x in tail]), np.mean([x.z_max for x in tail])
         shape[r.name] = max(abs(z_lo - slip_gm.z_min), abs(z_hi - slip_gm.z_max))
         lag = res.steps[-1].t_end - len(res.steps) * slip_gm.step_time
-        drift[r.name] = lag
         lines.append(
             f"- `{r.name}`: RMS deviation {1e3 * dev[r.name][0]:.1f} mm (max"
             f" {1e3 * dev[r.name][1]:.1f} mm) over {res.sim_time:.2f} s; VLO height"
@@ -669,8 +411,13 @@ def _report(
         " the energy lost at each impact; the simpler law deviates more but still walks"
         " quasi-periodically. Ours:\n\n" + "\n".join(lines) + "\n\n" + " ".join(notes)
     )
+    return s
 
-    # --- Fig. 8
+
+def _fig8(c: _Inputs) -> list[str]:
+    """Fig. 8: the SLIP's vertical GRF, CoM path and Poincare iterates, with its numbers."""
+    paths, out, slip, slip_gm, sp, fp = c.paths, c.out, c.slip, c.slip_gm, c.sp, c.fp
+    s = []
     single = (slip.grf_z > 0).sum(axis=1) == 1
     s.append("\n## Fig. 8: vertical GRF of the SLIP\n")
     s.append(
@@ -689,8 +436,13 @@ def _report(
         f" The fixed point is stable: Floquet multipliers of modulus"
         f" {max(abs(fp.eigenvalues)):.3f}."
     )
+    return s
 
-    # --- Fig. 9/10
+
+def _fig9_10(c: _Inputs) -> list[str]:
+    """Fig. 9/10: virtual spring forces; per run their range against the SLIP's."""
+    main, paths, out, solvers, slip = c.main, c.paths, c.out, c.solvers, c.slip
+    s = []
     s.append("\n## Fig. 9/10: virtual spring forces\n")
     s.append(
         "Vertical force of the template's springs evaluated on the robot's CoM state, per"
@@ -706,7 +458,7 @@ def _report(
         c = r.result.controller_log
         total = c["leg_force"].sum(axis=1)
         ref = np.interp(c["t"], slip.t, slip.grf_total)
-        rows = _touchdown_rows(r.result)
+        rows = touchdown_rows(r.result)
         engage = [c["leg_force"][j + 1].min() for j in rows]  # the new leg's first force
         span = float(np.ptp(total)) if len(total) else math.nan
         lines.append(
@@ -720,8 +472,14 @@ def _report(
         "\n**Ours vs the paper.** The paper: the force varies more for the multibody"
         " model than for the SLIP. Ours:\n\n" + "\n".join(lines)
     )
+    return s
 
-    # --- Fig. 11/12
+
+def _fig11_12(c: _Inputs) -> list[str]:
+    """Fig. 11/12: energy control; per run of the energy study its jumps and fitted rate."""
+    runs, ok, paths, out, solvers = c.runs, c.ok, c.paths, c.out, c.solvers
+    sp, k_default = c.sp, c.k_default
+    s = []
     s.append("\n## Fig. 11/12: energy control\n")
     s.append(
         "SLIP energy (kinetic + gravity + springs) of the robot's CoM state over time for"
@@ -758,8 +516,13 @@ def _report(
         " constant of eq. (15); the simpler law varies more but also compensates. Ours:"
         "\n\n" + "\n".join(lines) + "\n\n" + _impact_note(ok) + _energy_table(study)
     )
+    return s
 
-    # --- Fig. 13/14
+
+def _fig13_14(c: _Inputs) -> list[str]:
+    """Fig. 13/14: Poincare section; per run its converged VLO point and a verdict."""
+    main, paths, out, solvers, fp, fp_text = c.main, c.paths, c.out, c.solvers, c.fp, c.fp_text
+    s = []
     s.append("\n## Fig. 13/14: Poincare section\n")
     s.append(
         "The VLO iterates (z, theta) of each solver's run in order (colour = VLO number,"
@@ -798,4 +561,4 @@ def _report(
         " converging = the theta spread at least halved since the first ones):\n\n"
         + "\n".join(lines)
     )
-    return "\n".join(x for x in s if x) + "\n"
+    return s

@@ -41,6 +41,8 @@ class StepMetrics:
         impact_energy_loss: kinetic energy lost at the step's touchdown, eq. (6) [J].
         touchdown_leg_angle: angle from +x of the vector new foot -> CoM at touchdown
             [rad] (the SLIP's is pi - alpha).
+        touchdown_leg_length: length of that vector [m] (the SLIP's is l0: its new
+            spring engages unloaded).
     """
 
     index: int
@@ -57,6 +59,7 @@ class StepMetrics:
     robot_energy_vlo: float
     impact_energy_loss: float
     touchdown_leg_angle: float
+    touchdown_leg_length: float
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -104,11 +107,11 @@ def step_metrics(log: SimLog, slip: SlipParams | None = None) -> list[StepMetric
         to = [x for x in takeoffs if ta < x <= tb]
         window = slice(i0, i1 + 2)
         ground = foot[window, 1]
-        angle = math.nan
+        angle = length = math.nan
         if td:
             j = min(int(np.searchsorted(t, td[0].t)), len(t) - 1)
             d = com[j] - np.asarray(td[0].details["foot"])
-            angle = math.atan2(d[1], d[0])
+            angle, length = math.atan2(d[1], d[0]), math.hypot(d[0], d[1])
         rel_end = x_end - f_end
         steps.append(
             StepMetrics(
@@ -127,9 +130,26 @@ def step_metrics(log: SimLog, slip: SlipParams | None = None) -> list[StepMetric
                 robot_energy_vlo=float(_at(energy, i1, s1)),
                 impact_energy_loss=float(td[0].details["energy_loss"]) if td else 0.0,
                 touchdown_leg_angle=angle,
+                touchdown_leg_length=length,
             )
         )
     return steps
+
+
+def phase_profiles(
+    t: np.ndarray, y: np.ndarray, steps: list[StepMetrics], points: int = 101
+) -> np.ndarray:
+    """`y(t)` over each step at equal phase (time / step time), for comparing steps of
+    different durations (the robot's with the SLIP's, without their phase drift).
+
+    Returns:
+        (len(steps), points): row k is y at t_start + phi (t_end - t_start) of step k,
+        phi = linspace(0, 1, points), interpolated linearly in the samples (t, y).
+    """
+    phi = np.linspace(0.0, 1.0, points)
+    return np.array([np.interp(s.t_start + phi * s.step_time, t, y) for s in steps]).reshape(
+        len(steps), points
+    )
 
 
 def converged_fixed_point(steps: list[StepMetrics], last: int = 5) -> dict[str, float] | None:

@@ -22,13 +22,17 @@ Choices the paper leaves open (all parameters of `WalkingParams`):
   foot to jump to the CoM's speed at once; the rear foot is at rest at take-off, so
   its offset's rate is (0, lift_speed) - xdot_G: a small upward speed, so that the
   foot leaves the ground instead of being pressed into it;
-* the swing ends at beta_td, the stance-leg angle of the SLIP fixed point at
-  touchdown, with a slope that makes the foot land with a small downward speed
-  relative to the ground (``landing_speed``), which limits the impact loss;
-  ``touchdown_lead`` > 0 ends it earlier, at beta_td + touchdown_lead, and
-  ``landing="com"`` ends it at rest relative to the CoM: past the end of the swing
-  the foot is held at the touchdown offset (l0 at the angle of attack) and carried
-  by the CoM until it lands, as the SLIP's massless leg is;
+* the swing is the paper's design (sec. III-C): it ends at beta_td, the stance-leg
+  angle of the SLIP fixed point at touchdown, at rest relative to the CoM
+  (``landing="com"``, the default): from there the foot is held at the touchdown
+  offset (l0 at the angle of attack) and carried by the CoM until it lands, as the
+  SLIP's massless leg is, so the leg lands at pi - alpha with the CoM's velocity and
+  the impact, eq. (5)-(6), takes a few joules per step, which the energy law
+  restores. ``touchdown_lead`` > 0 ends the swing earlier, at beta_td +
+  touchdown_lead. ``landing="ground"`` is an extension beyond the paper: the spline
+  ends with a slope that makes the foot land with a small downward speed relative to
+  the ground (``landing_speed``), which cuts the impact loss to about 1 J but lands
+  the leg a little off the angle of attack;
 * before the swing's start phase (a noisy state right after take-off) the spline
   carries on with its start rate and eases into a hold (``swing_lead_in``,
   `SwingFootTask`), so xi_dot does not jump;
@@ -39,17 +43,13 @@ defaults are those of ``fl``/``wqp``/``hqp``, which realize the SLIP's CoM
 acceleration exactly. The ``nullspace`` law (eq. (22)-(26)) realizes only
 m J_G M^-1 J_G^T (about diag(0.97, 0.90) at VLO, less in double support) of the
 SLIP's CoM acceleration and none of the velocity-product terms; its CoM reaches the
-template's touchdown angle a few millimetres higher than the SLIP's. With the
-ground landing the touchdown then falls either on the last, sharply braking part
-of the swing or after it (the foot carried at the CoM's speed): landing speeds of
-0.1-1.3 m/s and impact losses of 2-14 J alternate from step to step, and the walk
-fails within a few steps. ``for_solver("nullspace")`` therefore (i) ends the swing
-0.03 rad early at rest relative to the CoM (``touchdown_lead``, ``landing="com"``),
-so that every touchdown is the SLIP's: the leg at the angle of attack, landing with
-the CoM's velocity (impact loss ~5 J, restored by the energy law); (ii) raises the
-eq. (23) swing gains to 3e4 N/m, 5e3 N s/m, because that PD law has no feedforward
-of the spline's acceleration (with 2000 N/m, 150 N s/m the foot lags the constraint
-by centimetres). The control law itself stays eq. (26).
+template's touchdown angle a few millimetres higher than the SLIP's, and its
+Jacobian-transpose swing law has no feedforward of the spline's acceleration.
+``for_solver("nullspace")`` therefore (i) ends the swing 0.03 rad early
+(``touchdown_lead``), so that the foot is at its touchdown offset before the
+touchdown comes; (ii) raises the eq. (23) swing gains to 3e4 N/m, 5e3 N s/m (with
+2000 N/m, 150 N s/m the foot lags the constraint by centimetres). The control law
+itself stays eq. (26).
 """
 
 from __future__ import annotations
@@ -95,7 +95,6 @@ SOLVER_DEFAULTS: dict[str, dict[str, object]] = {
         "swing_force_kp": 3e4,
         "swing_force_kd": 5e3,
         "touchdown_lead": 0.03,
-        "landing": "com",
     },
 }
 
@@ -192,11 +191,11 @@ class WalkingParams:
         touchdown_lead: the swing reaches its touchdown offset at beta_td +
             touchdown_lead [rad] (beta_td: the template's stance-leg angle at
             touchdown); from there the foot is held at that offset until it lands.
-        landing: end slope of the swing spline: ``"ground"`` (default) makes the
-            foot land at (0, -landing_speed) relative to the ground if the CoM moves
-            as the template's at touchdown; ``"com"`` ends the swing at rest
-            relative to the CoM (dPi/ds = 0), so the foot lands with the CoM's
-            velocity, as the SLIP's leg (module docstring).
+        landing: end slope of the swing spline: ``"com"`` (default, the paper's
+            design) ends the swing at rest relative to the CoM (dPi/ds = 0), so the
+            foot lands with the CoM's velocity, as the SLIP's leg; ``"ground"`` (an
+            extension) makes the foot land at (0, -landing_speed) relative to the
+            ground if the CoM moves as the template's at touchdown (module docstring).
         lift_speed: upward foot speed the swing starts with at take-off [m/s].
         swing_lead_in: phase width of the swing spline's lead-in before its start
             (`SwingFootTask`, lead_in): a phase that noise pushes below 0 keeps the
@@ -231,7 +230,7 @@ class WalkingParams:
     lift_speed: float = 0.1
     swing_lead_in: float = 0.25
     touchdown_lead: float = 0.0
-    landing: str = "ground"
+    landing: str = "com"
     swing_kp: float = 400.0
     swing_kd: float = 40.0
     swing_force_kp: float = 2000.0

@@ -102,8 +102,11 @@ def test_com_height(run, fallen, slip):
         assert span(line)[1] <= 2.5
     assert span(top.get_lines()[1]) == pytest.approx((0.0, run.log.t[-1]))
     assert bottom.get_ylabel() == "z - z_SLIP [mm]"
-    assert len(bottom.get_lines()) == 3  # the two deviations and the zero line
-    assert np.max(np.abs(bottom.get_lines()[0].get_ydata())) < 50.0  # [mm]
+    assert bottom.get_xlabel() == "phase (time from VLO / step time)"
+    assert bottom.get_title() == "at equal phase: mean of the last 5 steps"
+    deviation, _zero = bottom.get_lines()  # the fallen run has no step to compare
+    assert span(deviation) == (0.0, 1.0) and deviation.get_label() == "fl"
+    assert 0.1 < np.max(np.abs(deviation.get_ydata())) < 50.0  # [mm]: near, not equal
 
 
 def test_slip_grf_is_the_wbc_slip_set(run):
@@ -117,14 +120,15 @@ def test_slip_grf_is_the_wbc_slip_set(run):
     assert ax.get_lines()[3].get_ydata()[0] == pytest.approx(m_g)
     assert m_g < np.max(total) < 3 * m_g  # the double-support peak
     (ax,) = figs["slip_com_path"].axes
-    assert ax.get_title().startswith("SLIP from VLO (z, theta) = (0.9790 m, ")
+    assert ax.get_title().startswith("beside Fig. 8: SLIP CoM path from VLO (z, theta) = (0.979")
     assert np.all((0.8 < ax.get_lines()[0].get_ydata()) & (ax.get_lines()[0].get_ydata() < 1.1))
-    assert figs["slip_poincare"].axes[0].get_title() == "VLO Poincare section"
+    assert figs["slip_poincare"].axes[0].get_title().startswith("beside Fig. 13/14: ")
+    assert figs["slip_grf"].axes[0].get_title().startswith("Fig. 8: ")
 
 
 def test_spring_forces(run, fallen, slip):
     fig = figures.spring_forces(run, slip)
-    (ax,) = fig.axes
+    ax, phase = fig.axes
     assert ax.get_title().startswith("Fig. 9: virtual spring forces, fl, k_E = 5 1/s")
     assert (ax.get_xlabel(), ax.get_ylabel()) == ("t [s]", "vertical spring force [N]")
     assert labels(ax) == ["SLIP total", "leg 0", "leg 1", "total", "m g"]
@@ -134,6 +138,13 @@ def test_spring_forces(run, fallen, slip):
     np.testing.assert_allclose(total.get_ydata(), leg0.get_ydata() + leg1.get_ydata())
     assert ax.get_xlim() == pytest.approx((0.0, t[-1]))
     assert labels(figures.spring_forces(run).axes[0]) == ["leg 0", "leg 1", "total", "m g"]
+    # below: the total over each of the last steps at equal phase, and the SLIP's step
+    assert phase.get_xlabel() == "phase (time from VLO / step time)"
+    slip_step, *steps = phase.get_lines()
+    assert len(steps) == len(run.steps) == 2
+    assert span(slip_step) == span(steps[0]) == (0.0, 1.0)
+    for line in steps:  # a step's total force: one double support above m g
+        assert line.get_ydata().max() > run.gait.params.m * run.gait.params.g
     title = figures.spring_forces(fallen).axes[0].get_title()
     assert title == "Fig. 10: virtual spring forces, nullspace, k_E = 5 1/s [fall at t = 0.05 s]"
 
@@ -192,3 +203,22 @@ def test_figure_numbers_follow_the_paper():
     assert figures.figure_number("energy", "nullspace") == "Fig. 12"
     assert figures.figure_number("poincare", "fl") == "Fig. 13"
     assert figures.figure_number("poincare", "wqp") == "as Fig. 13/14"
+
+
+def test_energy_axes_fit_the_runs_that_walked(run, fallen):
+    """A run that fell with its energy running away (e.g. 1900 J) is drawn clipped to
+    the axes of the runs that walked, labelled with its outcome, with a cross at its end."""
+    log = dict(fallen.controller_log)
+    log["slip_energy"] = np.linspace(log["slip_energy"][0], 1900.0, len(log["t"]))
+    runaway = replace(fallen, controller_log=log)
+    top, _ = figures.energy([run, runaway]).axes
+    lo, hi = top.get_ylim()
+    walked = run.controller_log["slip_energy"]
+    assert lo <= walked.min() and walked.max() <= hi < 1000.0  # not set by the 1900 J
+    assert any("[fall at t = 0.05 s]" in text for text in labels(top))
+    (cross,) = [ln for ln in top.get_lines() if ln.get_marker() == "x"]
+    assert cross.get_xdata()[0] == pytest.approx(log["t"][-1])
+    assert cross.get_ydata()[0] == pytest.approx(hi)  # clipped to the top of the axes
+    # every run failed: the axes fit them all
+    alone, _ = figures.energy([runaway]).axes
+    assert alone.get_ylim()[1] > 1900.0

@@ -50,6 +50,13 @@ def test_quick_runs_the_energy_study(quick):
         assert f"| {name} | fl |" in text
         assert (out / "logs" / f"{name}.npz").exists()
     assert (out / "summary.json").exists()
+    # k_E = 0 has no energy law: no fitted rate, and its staircase is said as it is
+    (row,) = [line for line in text.splitlines() if line.startswith("| fl_kE0 | 0 |")]
+    assert "– (no law)" in row
+    assert "`fl_kE0` (k_E = 0 1/s)" in text and "no law: a staircase down" in text
+    # the tables of the paper and the extension are in the report
+    assert "Table I, the bipedal SLIP" in text and "| trunk | 60 | 0.48 | 1 | 0.5 |" in text
+    assert "## Beyond the paper: the soft landing" in text and "| fl_ground | ground |" in text
 
 
 def test_plan_runs_each_solver_then_the_energy_study():
@@ -58,8 +65,13 @@ def test_plan_runs_each_solver_then_the_energy_study():
     # k_E = 5 is the default run: not repeated
     assert names == [*SOLVER_NAMES, "fl_kE0", "fl_kE2", "fl_kE10"] + [
         f"nullspace_kE{k}" for k in (0, 2, 10)
-    ]
+    ] + ["fl_ground"]
     assert [r.params.k_E for r in runs[4:7]] == [0.0, 2.0, 10.0]
+    # the paper's swing design everywhere but in the one extension run
+    assert [r.params.landing for r in runs] == ["com"] * 10 + ["ground"]
+    assert [r.extension for r in runs] == [False] * 10 + [True]
+    # the main runs walk long enough for the VLO section to converge; the others less
+    assert [r.steps for r in runs] == [R.DEFAULT_STEPS] * 4 + [R.STUDY_STEPS] * 7
     assert [r.name for r in R.plan(("wqp",), (0.0,))] == ["wqp"]
 
 
@@ -92,7 +104,8 @@ def test_cli_help_states_the_default_steps():
 
     parser = argparse.ArgumentParser()
     command.configure(parser)
-    assert f"(default {R.DEFAULT_STEPS})" in parser.format_help()
+    text = " ".join(parser.format_help().split())
+    assert f"(default {R.DEFAULT_STEPS};" in text and f"min(N, {R.STUDY_STEPS})" in text
 
 
 def test_a_run_that_raises_is_reported(monkeypatch, tmp_path):
@@ -122,7 +135,7 @@ def test_a_run_that_raises_is_reported(monkeypatch, tmp_path):
     assert by_name["nullspace"].outcome == "error (RuntimeError: boom)"
     assert any("nullspace: error (RuntimeError: boom)" in line for line in lines)
     text = study.report.read_text()
-    assert "| nullspace | nullspace | 5 | error (RuntimeError: boom) |" in text
+    assert "| nullspace | nullspace | 5 | 1 | error (RuntimeError: boom) |" in text
     assert "`nullspace` did not run to the end: RuntimeError: boom" in text
     assert not (tmp_path / "logs").exists()
 
@@ -140,7 +153,7 @@ def test_pool_runs_in_parallel_and_the_energy_law_has_rate_k_E(tmp_path):
         save_logs=False,
     )
     runs = {r.name: r for r in study.runs}
-    assert set(runs) == {"fl", "fl_kE10"}
+    assert set(runs) == {"fl", "fl_kE10", "fl_ground"}
     assert all(r.result is not None and r.outcome == "ok" for r in runs.values())
     # fl realizes the template's CoM acceleration, so dE/dt = k_E (E_d - E), eq. (15)
     assert R.energy_rate(runs["fl_kE10"].result) == pytest.approx(10.0, rel=0.15)

@@ -84,16 +84,40 @@ def test_steps_with_the_expected_phase_sequence(runs, solver):
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_touchdown_leg_angle_is_the_slip_angle_of_attack(runs, solver, gait):
-    for s in runs[solver].steps:
-        assert s.touchdown_leg_angle == pytest.approx(math.pi - gait.params.alpha, abs=0.03)
+def test_default_swing_is_the_papers_design(runs, solver, gait):
+    """Sec. III-C: the foot reaches its place relative to the CoM (the angle of attack)
+    before touchdown and lands with the CoM's velocity, so every impact takes a few J
+    (eq. (6)) and the leg lands at pi - alpha, at about l0 (its spring unloaded)."""
+    assert WalkingParams.for_solver(solver).landing == "com"
+    r = runs[solver]
+    assert len(r.steps) == 3
+    for s in r.steps:
+        assert s.touchdown_leg_angle == pytest.approx(math.pi - gait.params.alpha, abs=0.01)
+        assert s.touchdown_leg_length == pytest.approx(gait.params.l0, abs=5e-3)
+        assert 2.0 < s.impact_energy_loss < 10.0, s.impact_energy_loss
+    for e in r.log.events_of(EventKind.TOUCHDOWN):  # the foot moves with the CoM
+        assert e.details["foot_velocity"][0] > 1.0, e.details["foot_velocity"]
+
+
+def test_the_soft_landing_extension_takes_less_energy(runs, gait):
+    """``landing="ground"`` (beyond the paper) lands the foot at 5 cm/s relative to the
+    ground: a smaller impact loss than the paper's design, a leg a little off l0."""
+    soft = walk(WalkingParams(solver="fl", landing="ground"), 3, gait=gait, **QUIET)
+    losses = [s.impact_energy_loss for s in soft.steps]
+    paper = [s.impact_energy_loss for s in runs["fl"].steps]
+    assert max(losses) < 1.5 < 2.0 < min(paper), (losses, paper)
+    tds = [r.log.events_of(EventKind.TOUCHDOWN)[:3] for r in (soft, runs["fl"])]
+    for soft_td, paper_td in zip(*tds, strict=True):
+        # the soft foot still brakes at touchdown; the paper's moves with the CoM
+        assert soft_td.details["foot_velocity"][0] < paper_td.details["foot_velocity"][0] - 0.3
 
 
 def test_fl_step_is_close_to_the_slip_step(runs, gait):
     slip = gait_metrics(gait.params, gait.fixed_point.u)
     first = runs["fl"].steps[0]
-    # the first step starts on the template's fixed point: fl follows it closely
-    assert first.vlo_z == pytest.approx(gait.fixed_point.z, abs=5e-3)
+    # the first step starts on the template's fixed point: fl follows it closely, a
+    # little lower at the next VLO, where the first impact's ~4 J are not yet restored
+    assert gait.fixed_point.z - 0.015 < first.vlo_z < gait.fixed_point.z
     assert first.step_time == pytest.approx(slip.step_time, rel=0.02)
     assert first.step_length == pytest.approx(slip.step_length, rel=0.02)
 

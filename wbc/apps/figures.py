@@ -23,8 +23,10 @@ from matplotlib.figure import Figure
 from wbc.apps.output import save_figure
 from wbc.apps.slip_figures import slip_run_figures
 from wbc.sim.biped import Biped
+from wbc.sim.gait import phase_profiles
 from wbc.sim.hybrid import Mode, Outcome
 from wbc.sim.slip import SlipResult, simulate, vlo_state
+from wbc.sim.slip_poincare import gait_metrics
 
 if TYPE_CHECKING:
     from wbc.apps.walk import WalkResult
@@ -117,24 +119,32 @@ def configurations(result: WalkResult, *, every: float = 0.05, steps: int = 4) -
 # ---------------------------------------------------------------------- Fig. 7
 
 
-def com_height(results: Sequence[WalkResult], slip: SlipResult, zoom: float = 2.5) -> Figure:
+def com_height(
+    results: Sequence[WalkResult], slip: SlipResult, zoom: float = 2.5, last: int = 5
+) -> Figure:
     """Fig. 7: vertical CoM motion of the SLIP and of each run over the first `zoom` [s].
 
-    The lower panel is each run's deviation from the SLIP at the same time over the
-    whole run.
+    The lower panel compares each run with the SLIP at equal phase (time divided by
+    the step's duration, VLO to VLO), over its last `last` steps: the robot's steps
+    are longer than the SLIP's, so at equal times the difference would grow with the
+    phase lag instead of showing the shape of the motion.
     """
     fig = Figure(figsize=(11, 6.5), layout="constrained")
     top, bottom = fig.subplots(2, 1, height_ratios=(3, 2))
     first = slip.t <= zoom
     top.plot(slip.t[first], slip.x[first, 1], "k-", lw=2.5, alpha=0.7, label="SLIP")
+    phi = np.linspace(0.0, 1.0, 101)
     for r in results:
         t, z = r.log.t, r.log.com[:, 1]
         style = _style(r.params.solver)
         first = t <= zoom
         top.plot(t[first], z[first], label=label(r) + _status(r), **style)
-        inside = t <= slip.t[-1]
-        dz = z[inside] - np.interp(t[inside], slip.t, slip.x[:, 1])
-        bottom.plot(t[inside], 1e3 * dz, **style)
+        steps = r.steps[-last:]
+        if steps:
+            step_time = slip_step_time(r.gait)
+            z_slip = np.interp(phi * step_time, slip.t, slip.x[:, 1])
+            dz = phase_profiles(t, z, steps).mean(axis=0) - z_slip
+            bottom.plot(phi, 1e3 * dz, label=r.params.solver, **style)
     top.set_ylim(top=top.get_ylim()[1] + 0.4 * np.ptp(top.get_ylim()))  # room for the legend
     top.set(
         xlabel="t [s]",
@@ -143,8 +153,19 @@ def com_height(results: Sequence[WalkResult], slip: SlipResult, zoom: float = 2.
     )
     top.legend(fontsize="small", loc="upper center", ncols=3)
     bottom.axhline(0.0, color="k", lw=0.8)
-    bottom.set(xlabel="t [s]", ylabel="z - z_SLIP [mm]", title="deviation over the whole run")
+    bottom.set(
+        xlabel="phase (time from VLO / step time)",
+        ylabel="z - z_SLIP [mm]",
+        title=f"at equal phase: mean of the last {last} steps",
+    )
+    if bottom.lines[1:]:
+        bottom.legend(fontsize="small", ncols=4)
     return fig
+
+
+def slip_step_time(gait: SlipGait) -> float:
+    """The SLIP's step time at its fixed point, VLO to VLO [s]."""
+    return gait_metrics(gait.params, gait.fixed_point.u).step_time
 
 
 # ---------------------------------------------------------------------- Fig. 8
@@ -165,20 +186,23 @@ def slip_grf(gait: SlipGait, steps: int = 6) -> dict[str, Figure]:
 # ------------------------------------------------------------------ Fig. 9/10
 
 
-def spring_forces(result: WalkResult, slip: SlipResult | None = None) -> Figure:
+def spring_forces(result: WalkResult, slip: SlipResult | None = None, last: int = 5) -> Figure:
     """Fig. 9/10: vertical virtual spring force per physical leg and total.
 
     The forces are the template's springs evaluated on the robot's CoM state (the
-    CoM task's target); the SLIP's total vertical GRF is the thin grey reference.
+    CoM task's target); the SLIP's total vertical GRF is the thick grey reference.
+    The lower panel is the total over each of the last `last` steps at equal phase
+    (time divided by the step's duration) against the SLIP's over one step.
     """
     c = result.controller_log
-    fig = Figure(figsize=(11, 3.8), layout="constrained")
-    ax = fig.add_subplot()
+    fig = Figure(figsize=(11, 6.5), layout="constrained")
+    ax, phase_ax = fig.subplots(2, 1, height_ratios=(3, 2))
     if slip is not None:
         ax.plot(slip.t, slip.grf_total, color="0.6", lw=2.5, alpha=0.6, label="SLIP total")
     for leg in (0, 1):
         ax.plot(c["t"], c["leg_force"][:, leg], lw=1.0, label=f"leg {leg}")
-    ax.plot(c["t"], c["leg_force"].sum(axis=1), "k--", lw=1.0, label="total")
+    total = c["leg_force"].sum(axis=1)
+    ax.plot(c["t"], total, "k--", lw=1.0, label="total")
     m_g = result.gait.params.m * result.gait.params.g
     ax.axhline(m_g, color="0.3", lw=0.6, ls=":", label="m g")
     ax.set_xlim(0.0, c["t"][-1])
@@ -190,6 +214,21 @@ def spring_forces(result: WalkResult, slip: SlipResult | None = None) -> Figure:
         f" {label(result)}{_status(result)}",
     )
     ax.legend(fontsize="small", ncols=5, loc="upper left")
+    phi = np.linspace(0.0, 1.0, 101)
+    steps = result.steps[-last:]
+    if slip is not None:
+        grf = np.interp(phi * slip_step_time(result.gait), slip.t, slip.grf_total)
+        phase_ax.plot(phi, grf, color="0.6", lw=2.5, alpha=0.6, label="SLIP total")
+    for k, row in enumerate(phase_profiles(c["t"], total, steps)):
+        name = f"robot total, last {len(steps)} steps" if k == 0 else None
+        phase_ax.plot(phi, row, "k-", lw=0.8, alpha=0.4 + 0.6 * (k + 1) / len(steps), label=name)
+    phase_ax.set(
+        xlabel="phase (time from VLO / step time)",
+        ylabel="vertical force [N]",
+        title="total at equal phase",
+    )
+    if phase_ax.get_legend_handles_labels()[0]:
+        phase_ax.legend(fontsize="small")
     return fig
 
 
@@ -199,20 +238,31 @@ def spring_forces(result: WalkResult, slip: SlipResult | None = None) -> Figure:
 def energy(results: Sequence[WalkResult]) -> Figure:
     """Fig. 11/12: SLIP energy of the robot's CoM state over time, one line per run.
 
-    Meant for one solver at several gains k_E (0 = no energy control). The lower
-    panel is the robot's own mechanical energy (kinetic + potential), which the
-    controller does not regulate.
+    Meant for one solver at several gains k_E (0 = no energy law). The lower panel is
+    the robot's own mechanical energy (kinetic + potential), which the controller does
+    not regulate. The axes fit the runs that walked to the end: a run that fell is
+    drawn up to its fall, clipped to those axes, with its outcome and time in the
+    legend and a cross where it ended.
     """
     fig = Figure(figsize=(11, 6), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+    e_d = {r.params.E_d if r.params.E_d is not None else r.gait.params.E for r in results}
+    walked = [r for r in results if r.outcome is Outcome.OK] or list(results)
     for r in results:
         text = label(r) + (f" (1/k_E = {1 / r.params.k_E:.2g} s)" if r.params.k_E else "")
-        line = top.plot(r.controller_log["t"], r.controller_log["slip_energy"], lw=1.2)
+        t, e = r.controller_log["t"], r.controller_log["slip_energy"]
+        line = top.plot(t, e, lw=1.2)
         line[0].set_label(text + _status(r))
         bottom.plot(r.log.t, r.log.total_energy, lw=0.7, color=line[0].get_color())
-    e_d = {r.params.E_d if r.params.E_d is not None else r.gait.params.E for r in results}
+        if r.outcome is not Outcome.OK and len(t):
+            top.plot(t[-1], np.clip(e[-1], *_limits(walked, e_d)), "x", ms=9, mew=2,
+                     color=line[0].get_color())  # fmt: skip
     for value in e_d:
         top.axhline(value, color="k", lw=0.8, ls=":", label=f"E_d = {value:g} J")
+    top.set_ylim(*_limits(walked, e_d))
+    robot = np.concatenate([r.log.total_energy for r in walked])
+    pad = 0.05 * max(float(np.ptp(robot)), 1.0)
+    bottom.set_ylim(float(robot.min()) - pad, float(robot.max()) + pad)
     solvers = sorted({r.params.solver for r in results})
     top.set(
         ylabel="SLIP energy E [J]",
@@ -221,6 +271,13 @@ def energy(results: Sequence[WalkResult]) -> Figure:
     top.legend(fontsize="small")
     bottom.set(xlabel="t [s]", ylabel="robot kinetic +\npotential [J]")
     return fig
+
+
+def _limits(runs: Sequence[WalkResult], marks: set[float]) -> tuple[float, float]:
+    """y-limits of the SLIP energy that fit `runs` and the `marks` (E_d), with a margin."""
+    values = np.concatenate([r.controller_log["slip_energy"] for r in runs] + [list(marks)])
+    pad = 0.08 * max(float(np.ptp(values)), 1.0)
+    return float(values.min()) - pad, float(values.max()) + pad
 
 
 # ---------------------------------------------------------------- Fig. 13/14

@@ -58,7 +58,10 @@ def slip_run_figures(
     fp = next((f for f in fps if f.stable), fps[0] if fps else None)
     u = fp.u if fp is not None else np.array([0.5 * (params.z_touchdown + params.l0), 0.0])
     run = simulate(params, vlo_state(params, *u), steps=steps, sample_dt=1e-3)
-    title = f"SLIP from VLO (z, theta) = ({u[0]:.4f} m, {u[1]:.4f} rad): {run.outcome.value}"
+    title = (
+        f"beside Fig. 8: SLIP CoM path from VLO (z, theta) = ({u[0]:.4f} m,"
+        f" {u[1]:.4f} rad): {run.outcome.value}"
+    )
     figs = {}
 
     fig = Figure(figsize=(9, 3.2), layout="constrained")
@@ -80,7 +83,8 @@ def slip_run_figures(
         ax.plot(run.t, run.grf_z[:, leg], label=f"leg {leg}")
     ax.plot(run.t, run.grf_total, "k--", lw=1, label="total")
     ax.axhline(params.m * params.g, color="0.6", lw=0.8, label="m g")
-    ax.set(xlabel="t [s]", ylabel="vertical GRF [N]", title="vertical ground reaction force")
+    title = "Fig. 8: vertical ground reaction force of the SLIP"
+    ax.set(xlabel="t [s]", ylabel="vertical GRF [N]", title=title)
     ax.legend(fontsize="small")
     figs["slip_grf"] = fig
 
@@ -94,7 +98,8 @@ def slip_run_figures(
         if sel:
             label = f"{'stable' if stable else 'unstable'} fixed point"
             ax.plot([f.theta for f in sel], [f.z for f in sel], marker, label=label)
-    ax.set(xlabel="theta [rad]", ylabel="z [m]", title="VLO Poincare section")
+    title = "beside Fig. 13/14: the SLIP's own VLO Poincare section"
+    ax.set(xlabel="theta [rad]", ylabel="z [m]", title=title)
     ax.legend(fontsize="small")
     figs["slip_poincare"] = fig
     return figs

@@ -135,6 +135,7 @@ _STEP_KEYS = (
     "robot_energy_vlo",
     "impact_energy_loss",
     "touchdown_leg_angle",
+    "touchdown_leg_length",
 )
 
 

@@ -4,7 +4,8 @@ Prints a progress line per step; ``--json`` prints one object with keys `solver`
 `steps_completed`, `outcome` (``"ok"`` or the failure reason), `sim_time`,
 `wall_time`, `steps` (one object per step: `step_length`, `step_time`,
 `double_support_time`, `z_min`, `z_max`, `vlo_z`, `vlo_theta`, `slip_energy_vlo`,
-`robot_energy_vlo`, `impact_energy_loss`, `touchdown_leg_angle`), `fixed_point`,
+`robot_energy_vlo`, `impact_energy_loss`, `touchdown_leg_angle`,
+`touchdown_leg_length`), `fixed_point`,
 `slip_fixed_point`, `peak_torque` (per joint), `max_friction_ratio`, `max_cop`,
 `min_normal_force` (per foot) and `max_foot_penetration` (SI units).
 ``--out DIR`` writes the run's figures and its log (``walk_<solver>.npz``).

@@ -1,6 +1,7 @@
 """Numbers of the paper reproduction computed from a walking run: the converged gait,
-contact-force violations, the SLIP energy across touchdowns and its rate, and the
-CoM height's deviation from the SLIP."""
+contact-force violations, the SLIP energy across touchdowns (and what makes it jump)
+and its rate, and the CoM motion and spring forces compared with the SLIP's at equal
+phase, with the phase lag as a number of its own."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ import math
 import numpy as np
 
 from wbc.apps.walk import WalkResult
+from wbc.sim.gait import phase_profiles
 from wbc.sim.hybrid import EventKind
 from wbc.sim.slip import SlipResult
+from wbc.sim.slip_poincare import GaitMetrics
 
 #: contact-force violations up to this are round-off, not physics [N]
 FORCE_TOL = 1.0
@@ -97,8 +100,64 @@ def energy_rate(result: WalkResult, guard: float = 2e-3) -> float:
     return float(rate[keep] @ err[keep]) / den if den > 0 else math.nan
 
 
+def new_spring_potential(result: WalkResult) -> np.ndarray:
+    """Potential of the new leg's virtual spring as it engages at each touchdown [J]:
+    0.5 k (l0 - l)^2 for a touchdown leg length l < l0, else 0.
+
+    The SLIP's leg lands at exactly l0 (no potential); a robot foot that lands closer to
+    the CoM starts its spring compressed, which adds this much to the SLIP energy of the
+    CoM state at the touchdown (`energy_jumps`).
+    """
+    p = result.gait.params
+    lengths = np.array([s.touchdown_leg_length for s in result.steps], dtype=float)
+    lengths = lengths[np.isfinite(lengths)]
+    return 0.5 * p.k * np.clip(p.l0 - lengths, 0.0, None) ** 2
+
+
+def slip_phase_profile(slip: SlipResult, y: np.ndarray, step_time: float, points: int = 101):
+    """The SLIP's `y` over its first step (from the VLO at t = 0) at equal phase."""
+    phi = np.linspace(0.0, 1.0, points)
+    return np.interp(phi * step_time, slip.t, y)
+
+
+def phase_deviation(
+    result: WalkResult, slip: SlipResult, slip_gm: GaitMetrics, last: int = LAST
+) -> dict[str, float]:
+    """The robot's CoM height and total vertical spring force against the SLIP's at equal
+    phase (time / step time), over its last `last` steps (NaN without steps).
+
+    Returns:
+        ``z_rms``, ``z_max`` [m]: |z - z_SLIP|; ``force_rms``, ``force_max`` [N]: the
+        total vertical virtual spring force against the SLIP's total vertical GRF.
+    """
+    steps = result.steps[-last:]
+    if not steps:
+        return dict.fromkeys(("z_rms", "z_max", "force_rms", "force_max"), math.nan)
+    dz = phase_profiles(result.log.t, result.log.com[:, 1], steps) - slip_phase_profile(
+        slip, slip.x[:, 1], slip_gm.step_time
+    )
+    c = result.controller_log
+    df = phase_profiles(c["t"], c["leg_force"].sum(axis=1), steps) - slip_phase_profile(
+        slip, slip.grf_total, slip_gm.step_time
+    )
+    return {
+        "z_rms": float(np.sqrt(np.mean(dz**2))),
+        "z_max": float(np.max(np.abs(dz))),
+        "force_rms": float(np.sqrt(np.mean(df**2))),
+        "force_max": float(np.max(np.abs(df))),
+    }
+
+
+def phase_lag(result: WalkResult, slip_gm: GaitMetrics) -> float:
+    """How far the robot's last VLO is behind the SLIP's after as many steps [s] (NaN
+    without steps): the phase drift of a step time longer than the SLIP's."""
+    if not result.steps:
+        return math.nan
+    return float(result.steps[-1].t_end - len(result.steps) * slip_gm.step_time)
+
+
 def height_deviation(result: WalkResult, slip: SlipResult) -> tuple[float, float]:
-    """RMS and max of |z - z_SLIP| at equal times over the run [m]."""
+    """RMS and max of |z - z_SLIP| at equal times over the run [m] (phase lag included)."""
     t, z = result.log.t, result.log.com[:, 1]
     inside = t <= slip.t[-1]
     dz = z[inside] - np.interp(t[inside], slip.t, slip.x[:, 1])

@@ -18,11 +18,21 @@ from wbc.apps.reproduce.metrics import (
     energy_rate,
     height_deviation,
     mean_gait,
+    new_spring_potential,
+    phase_deviation,
+    phase_lag,
     touchdown_rows,
     violations,
 )
-from wbc.apps.reproduce.runs import ENERGY_SOLVERS, Run, outcome_text, touchdowns_text
+from wbc.apps.reproduce.runs import (
+    ENERGY_SOLVERS,
+    STUDY_STEPS,
+    Run,
+    outcome_text,
+    touchdowns_text,
+)
 from wbc.apps.walk import WalkResult
+from wbc.sim.biped_model import BipedParams
 from wbc.sim.gait import converged_fixed_point
 from wbc.sim.hybrid import EventKind, Outcome
 from wbc.sim.slip import SlipParams, SlipResult
@@ -41,22 +51,30 @@ def _fmt(x: float | None, spec: str = ".3f") -> str:
 
 
 def _impact_note(ok: list[Run]) -> str:
-    """How the robot's impact loss, eq. (6), compares with the SLIP-energy jump."""
+    """How the robot's impact loss, eq. (6), compares with the SLIP-energy jump, and
+    what makes the jump positive when it is."""
     parts = []
     for r in ok:
-        jumps = energy_jumps(r.result)
+        jumps, spring = energy_jumps(r.result), new_spring_potential(r.result)
         if r.result.steps and len(jumps):
             loss = np.mean([x.impact_energy_loss for x in r.result.steps])
-            parts.append(f"`{r.name}` {loss:.2f} J vs {-jumps.mean():.2f} J")
+            parts.append(
+                f"`{r.name}` {loss:.2f} J vs {-jumps.mean():.2f} J (new spring's potential"
+                f" {_fmt(float(spring.mean()) if len(spring) else None, '.2f')} J)"
+            )
     if not parts:
         return ""
     return (
         "Per touchdown, the robot's kinetic-energy loss of eq. (6) vs the drop of the SLIP"
         f" energy of its CoM state: {'; '.join(parts)}. They differ because eq. (6) is the"
         " loss of the whole body's kinetic energy, while the SLIP energy sees only the"
-        " CoM's velocity (which the impulse changes) and the new leg's virtual spring. The"
-        f" swing foot is planned to land at {100 * WalkingParams().landing_speed:g} cm/s"
-        " relative to the ground.\n\n"
+        " CoM's velocity (which the impulse changes) and the new leg's virtual spring: a"
+        " foot that lands closer to the CoM than l0 starts that spring compressed, and its"
+        " potential 0.5 k (l0 - l)^2 is added to the SLIP energy at the touchdown (the"
+        " SLIP's own leg lands at l0 and adds nothing). That is what makes a jump"
+        " positive. The swing foot follows the paper's design: it reaches its touchdown"
+        " offset (l0 at the angle of attack) relative to the CoM and lands with the CoM's"
+        " velocity.\n\n"
     )
 
 
@@ -82,16 +100,21 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
     def col(run: Run) -> list[str]:
         r = run.result
         if r is None:
-            return [run.outcome] + ["–"] * 15
+            return [run.outcome] + ["–"] * 18
         s, g, jumps = run.summary, mean_gait(r), energy_jumps(r)
         fix = s["fixed_point"] or {}
         nf = s["min_normal_force"]
+        tail = r.steps[-LAST:]
+        td_err = [x.touchdown_leg_angle - (math.pi - r.gait.params.alpha) for x in r.steps]
         return [
             f"{s['outcome']}, {touchdowns_text(r)}, {len(r.steps)} VLO steps",
             f"{_fmt(fix.get('z'), '.4f')}, {_fmt(fix.get('theta'), '.4f')}",
             f"{_fmt(fix.get('z_spread'), '.1e')}, {_fmt(fix.get('theta_spread'), '.1e')}",
             _fmt(g["step_length"], ".4f"),
+            _fmt(g["step_time"], ".4f"),
+            _fmt(float(np.mean([x.double_support_time for x in tail])) if tail else None, ".4f"),
             _fmt(g["speed"], ".4f"),
+            _fmt(float(np.max(np.abs(td_err))) if td_err else None, ".4f"),
             _fmt(float(np.mean([x.impact_energy_loss for x in r.steps])) if r.steps else None),
             _fmt(float(jumps.mean()) if len(jumps) else None, ".2f"),
             ", ".join(f"{x:.0f}" for x in s["peak_torque"]),
@@ -100,7 +123,7 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
             _violation_text(r, EventKind.UNILATERAL_VIOLATION),
             _violation_text(r, EventKind.FRICTION_VIOLATION),
             _fmt(s["max_cop"], ".3f"),
-            f"{s['solve_time_us']['median']:.0f} / {s['solve_time_us']['p90']:.0f}",
+            _solve_times(s),
             _fmt(s["real_time_factor"], ".3f"),
             f"{r.wall_time:.0f}",
         ]
@@ -110,7 +133,10 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
         f"VLO fixed point z [m], theta [rad] (mean of last {LAST})",
         "spread of the last VLOs z [m], theta [rad]",
         f"step length [m] (mean of last {LAST})",
+        f"step time [s] (mean of last {LAST})",
+        f"double-support time [s] (mean of last {LAST})",
         "speed [m/s] (step length / step time)",
+        "touchdown leg angle: largest abs(angle - (pi - alpha)) [rad]",
         "robot energy lost per impact, eq. (6) [J]",
         "SLIP energy jump per touchdown [J]",
         "peak torque q1..q5 [N m]",
@@ -128,13 +154,22 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
         _fp_text(fp, units=False),
         "0 (fixed point)",
         f"{slip_gm.step_length:.4f}",
+        f"{slip_gm.step_time:.4f}",
+        f"{slip_gm.double_support_time:.4f}",
         f"{slip_gm.mean_speed:.4f}",
+        "0",
         "0",
         "0",
     ] + ["–"] * 9
     cols = [slip_col] + [col(r) for r in main]
     header = ["", "SLIP"] + [r.name for r in main]
     return markdown_table(header, [[rows[i]] + [c[i] for c in cols] for i in range(len(rows))])
+
+
+def _solve_times(summary: dict) -> str:
+    """Median / p90 of the control step [us], or a dash for a run without a tick."""
+    t = summary.get("solve_time_us")
+    return f"{t['median']:.0f} / {t['p90']:.0f}" if t else "–"
 
 
 def _energy_table(runs: list[Run]) -> str:
@@ -154,7 +189,7 @@ def _energy_table(runs: list[Run]) -> str:
                 f"{outcome_text(r)}, {touchdowns_text(r)}",
                 _fmt(float(jumps.mean()) if len(jumps) else None, ".2f"),
                 _fmt(last, ".2f"),
-                _fmt(energy_rate(r), ".2f"),
+                _fmt(energy_rate(r), ".2f") if r.params.k_E else "– (no law)",
                 _fmt(1.0 / r.params.k_E if r.params.k_E else None, ".3f"),
             ]
         )
@@ -209,6 +244,7 @@ class _Inputs:
     fp_text: str = field(init=False)
     main: list[Run] = field(init=False)
     ok: list[Run] = field(init=False)
+    extensions: list[Run] = field(init=False)
     solvers: list[str] = field(init=False)
     k_default: float = field(init=False)
 
@@ -218,6 +254,7 @@ class _Inputs:
         self.fp_text = _fp_text(self.fp)
         self.main = [r for r in self.runs if r.name == r.params.solver]
         self.ok = [r for r in self.main if r.result is not None]
+        self.extensions = [r for r in self.runs if r.extension]
         self.solvers = [r.name for r in self.main]
         self.k_default = WalkingParams().k_E
 
@@ -240,11 +277,13 @@ def markdown(
         gait: the SLIP template; slip: its reference run from the fixed point.
         paths: the figures by key (``com_height``, ``energy_fl``, ...), linked relative
             to `out`; a missing figure is left out.
-        steps, jobs, wall: steps per run, worker processes and the wall time [s].
+        steps, jobs, wall: steps of each solver's main run, worker processes and the
+            wall time [s].
     """
     c = _Inputs(runs, gait, slip, paths, out)
     sections = (
         _header(c, steps, jobs, wall),
+        _tables_section(c),
         _runs_section(c),
         _comparison_section(c),
         _fig6(c),
@@ -253,42 +292,75 @@ def markdown(
         _fig9_10(c),
         _fig11_12(c),
         _fig13_14(c),
+        _extension_section(c),
     )
     return "\n".join(x for s in sections for x in s if x) + "\n"
 
 
 def _header(c: _Inputs, steps: int, jobs: int, wall: float) -> list[str]:
     """The title and what was run, with the SLIP's parameters."""
-    sp, solvers, fp_text, k_default = c.sp, c.solvers, c.fp_text, c.k_default
+    solvers, fp_text, k_default = c.solvers, c.fp_text, c.k_default
     s = []
     s.append(f'# Reproduction of "{PAPER}"\n')
     s.append(
-        f"Generated by `wbc reproduce` ({steps} steps per run, {jobs} job(s), solvers"
+        f"Generated by `wbc reproduce` ({steps} steps for each solver's main run, the"
+        f" energy study and the extension {min(steps, STUDY_STEPS)}; {jobs} job(s), solvers"
         f" {', '.join(solvers)}) on {datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC;"
-        f" the whole study took {wall:.0f} s of wall time. SLIP: Table I (m = {sp.m:g} kg,"
-        f" alpha = {sp.alpha:g} rad, l0 = {sp.l0:g} m, k = {sp.k:g} N/m, E = {sp.E:g} J);"
+        f" the whole study took {wall:.0f} s of wall time. SLIP: Table I;"
         " robot: Table II; control period 0.1 ms as in the paper. Every run starts at the"
         f" SLIP's VLO fixed point (z, theta) = {fp_text} placed by"
-        f" CLIK, with k_E = {k_default:g} 1/s unless stated. `wqp` and `hqp` are beyond the"
-        " paper; they get the same figures. Timings were measured with the runs sharing"
-        f" the machine's cores ({jobs} worker(s)), so they are upper bounds.\n"
+        f" CLIK, with k_E = {k_default:g} 1/s unless stated. The swing foot follows the"
+        " paper's design (sec. III-C): it reaches its place relative to the CoM (the"
+        " angle of attack) before the touchdown and lands with the CoM's velocity"
+        " (`landing=\"com\"`); the soft landing is an extension, shown at the end. `wqp`"
+        " and `hqp` are beyond the paper; they get the same figures. Timings were measured"
+        f" with the runs sharing the machine's cores ({jobs} worker(s)), so they are upper"
+        " bounds.\n"
     )
     return s
+
+
+def _tables_section(c: _Inputs) -> list[str]:
+    """Table I (the SLIP) and Table II (the robot) as used by every run."""
+    sp, bp = c.sp, BipedParams()
+    table_1 = markdown_table(
+        ["m [kg]", "alpha [rad]", "l0 [m]", "k [N/m]", "E [J]", "g [m/s^2]"],
+        [[f"{sp.m:g}", f"{sp.alpha:g}", f"{sp.l0:g}", f"{sp.k:g}", f"{sp.E:g}", f"{sp.g:g}"]],
+    )
+    rows = [
+        [name, f"{getattr(bp, f'{key}_mass'):g}", f"{getattr(bp, f'{key}_length'):g}",
+         f"{getattr(bp, f'{key}_inertia'):g}", f"{bp.com_ratio:g}"]
+        for name, key in (("shank (x2)", "shank"), ("thigh (x2)", "thigh"), ("trunk", "trunk"))
+    ]  # fmt: skip
+    table_2 = markdown_table(
+        ["segment", "mass [kg]", "length [m]", "inertia about its CoM [kg m^2]", "CoM at"],
+        rows,
+    )
+    return [
+        "## Parameters\n",
+        "Table I, the bipedal SLIP:\n",
+        table_1,
+        f"\nTable II, the 5-link robot (total mass {bp.total_mass:g} kg = the SLIP's m; the"
+        " CoM of each segment at the given fraction of its length from its proximal joint):\n",
+        table_2,
+    ]
 
 
 def _runs_section(c: _Inputs) -> list[str]:
     """One row per run: settings, outcome, simulated and wall time."""
     runs = c.runs
     s = []
-    s.append("## Runs\n")
+    s.append("\n## Runs\n")
     s.append(
         markdown_table(
-            ["run", "solver", "k_E [1/s]", "outcome", "touchdowns", "simulated [s]", "wall [s]"],
+            ["run", "solver", "k_E [1/s]", "steps", "outcome", "touchdowns", "simulated [s]",
+             "wall [s]"],
             [
                 [
-                    r.name,
+                    r.name + (" (extension)" if r.extension else ""),
                     r.params.solver,
                     f"{r.params.k_E:g}",
+                    str(r.steps),
                     r.outcome,
                     str(r.result.steps_completed) if r.result else "–",
                     f"{r.result.sim_time:.2f}" if r.result else "–",
@@ -356,56 +428,47 @@ def _fig6(c: _Inputs) -> list[str]:
 
 
 def _fig7(c: _Inputs) -> list[str]:
-    """Fig. 7: vertical CoM motion; per run its deviation from the SLIP and phase lag."""
-    main, ok, paths, out, slip, slip_gm, fp = c.main, c.ok, c.paths, c.out, c.slip, c.slip_gm, c.fp
+    """Fig. 7: vertical CoM motion; per run its deviation from the SLIP at equal phase,
+    and the phase lag as a number of its own."""
+    main, paths, out, slip, slip_gm, fp = c.main, c.paths, c.out, c.slip, c.slip_gm, c.fp
     s = []
     s.append("\n## Fig. 7: vertical CoM motion\n")
     s.append(
         "CoM height of the SLIP (black) and of each solver's run over the first 2.5 s;"
-        " below, each run's difference from the SLIP at the same time over the whole run.\n"
+        f" below, each run's difference from the SLIP at equal phase (time from VLO"
+        f" divided by the step time), averaged over its last {LAST} steps. At equal times"
+        " the difference would mostly measure the phase lag of the robot's longer steps,"
+        " so the lag is given as its own number.\n"
     )
     s.append(_img(paths, "com_height", out))
-    dev = {r.name: height_deviation(r.result, slip) for r in ok}
-    lines, shape = [], {}
+    lines, devs = [], {}
     for r in main:
         if r.result is None or not r.result.steps:
-            extra = f" RMS deviation {1e3 * dev[r.name][0]:.1f} mm." if r.name in dev else ""
-            lines.append(f"- `{r.name}`: no complete step.{extra} {_fell(r)}")
+            lines.append(f"- `{r.name}`: no complete step. {_fell(r)}")
             continue
         res, fix = r.result, converged_fixed_point(r.result.steps)
+        dev, (rms_t, _) = phase_deviation(res, slip, slip_gm), height_deviation(res, slip)
+        devs[r.name] = dev["z_rms"]
         tail = res.steps[-LAST:]
         z_lo, z_hi = np.mean([x.z_min for x in tail]), np.mean([x.z_max for x in tail])
-        shape[r.name] = max(abs(z_lo - slip_gm.z_min), abs(z_hi - slip_gm.z_max))
-        lag = res.steps[-1].t_end - len(res.steps) * slip_gm.step_time
+        lag, step_time = phase_lag(res, slip_gm), mean_gait(res)["step_time"]
         lines.append(
-            f"- `{r.name}`: RMS deviation {1e3 * dev[r.name][0]:.1f} mm (max"
-            f" {1e3 * dev[r.name][1]:.1f} mm) over {res.sim_time:.2f} s; VLO height"
-            f" {1e3 * (fix['z'] - fp.z):+.1f} mm from the SLIP's; height range per step"
-            f" [{z_lo:.4f}, {z_hi:.4f}] m vs the SLIP's [{slip_gm.z_min:.4f},"
-            f" {slip_gm.z_max:.4f}] m; after {len(res.steps)} steps it lags the SLIP by"
-            f" {1e3 * lag:.1f} ms ({lag / slip_gm.step_time:.1%} of a step). {_fell(r)}"
+            f"- `{r.name}`: at equal phase RMS {1e3 * dev['z_rms']:.1f} mm, max"
+            f" {1e3 * dev['z_max']:.1f} mm (at equal times, over the whole run:"
+            f" {1e3 * rms_t:.1f} mm RMS); VLO height {1e3 * (fix['z'] - fp.z):+.1f} mm from"
+            f" the SLIP's; height range per step [{z_lo:.4f}, {z_hi:.4f}] m vs the SLIP's"
+            f" [{slip_gm.z_min:.4f}, {slip_gm.z_max:.4f}] m. Phase lag: step time"
+            f" {step_time:.4f} s vs the SLIP's {slip_gm.step_time:.4f} s, so after"
+            f" {len(res.steps)} steps the robot is {1e3 * lag:.0f} ms"
+            f" ({lag / slip_gm.step_time:.2f} steps) behind the SLIP. {_fell(r)}"
         )
     notes = []
-    if shape and all(shape[n] < 0.25 * dev[n][1] for n in shape):
+    if "fl" in devs and "nullspace" in devs:
+        ratio = devs["nullspace"] / max(devs["fl"], 1e-12)
         notes.append(
-            "For these runs the deviation at equal times comes mostly from that lag (a"
-            f" phase drift): the height range per step differs by at most"
-            f" {1e3 * max(shape.values()):.1f} mm from the SLIP's."
+            f"`nullspace` deviates {ratio:.2f} x as much as `fl` at equal phase (RMS): "
+            + ("more, as in the paper." if ratio > 1.02 else "not more, unlike the paper.")
         )
-    if "fl" in dev and "nullspace" in dev:
-        ns = next(r for r in main if r.name == "nullspace").result
-        fl = next(r for r in main if r.name == "fl").result
-        if ns.outcome is not Outcome.OK:
-            notes.append(
-                "The paper's simpler law still walks quasi-periodically; our `nullspace`"
-                " run does not (see above), so that part is not reproduced."
-            )
-        elif fl.outcome is Outcome.OK:
-            ratio = dev["nullspace"][0] / max(dev["fl"][0], 1e-12)
-            notes.append(
-                f"`nullspace` deviates {ratio:.2f} x as much as `fl` (RMS): "
-                + ("more, as in the paper." if ratio > 1.02 else "not more, unlike the paper.")
-            )
     s.append(
         "\n**Ours vs the paper.** The paper: even `fl` deviates from the SLIP because of"
         " the energy lost at each impact; the simpler law deviates more but still walks"
@@ -442,11 +505,14 @@ def _fig8(c: _Inputs) -> list[str]:
 def _fig9_10(c: _Inputs) -> list[str]:
     """Fig. 9/10: virtual spring forces; per run their range against the SLIP's."""
     main, paths, out, solvers, slip = c.main, c.paths, c.out, c.solvers, c.slip
+    inputs = c
     s = []
     s.append("\n## Fig. 9/10: virtual spring forces\n")
     s.append(
         "Vertical force of the template's springs evaluated on the robot's CoM state, per"
-        " physical leg and total, with the SLIP's total GRF (thick grey) at the same times."
+        " physical leg and total, with the SLIP's total GRF (thick grey) at the same times;"
+        f" below, the total over each of the last {LAST} steps at equal phase against the"
+        " SLIP's over one step."
         " Fig. 9 is `fl`, Fig. 10 `nullspace`; `wqp` and `hqp` follow.\n"
     )
     s += [_img(paths, f"spring_forces_{n}", out) for n in solvers]
@@ -455,18 +521,22 @@ def _fig9_10(c: _Inputs) -> list[str]:
         if r.result is None:
             lines.append(f"- {_fell(r)}")
             continue
-        c = r.result.controller_log
-        total = c["leg_force"].sum(axis=1)
-        ref = np.interp(c["t"], slip.t, slip.grf_total)
+        log = r.result.controller_log
+        total = log["leg_force"].sum(axis=1)
+        ref = np.interp(log["t"], slip.t, slip.grf_total)
         rows = touchdown_rows(r.result)
-        engage = [c["leg_force"][j + 1].min() for j in rows]  # the new leg's first force
+        engage = [log["leg_force"][j + 1].min() for j in rows]  # the new leg's first force
         span = float(np.ptp(total)) if len(total) else math.nan
+        dev = phase_deviation(r.result, slip, inputs.slip_gm)
         lines.append(
             f"- `{r.name}`: total between {total.min():.0f} and {total.max():.0f} N vs the"
             f" SLIP's {ref.min():.0f} to {ref.max():.0f} N: variation"
-            f" {_verdict(span, float(np.ptp(ref)), 'larger', 'smaller')}; the new leg's"
-            f" spring engages at {_fmt(float(np.mean(engage)) if engage else None, '.0f')} N"
-            f" on average (the SLIP's at 0 N). {_fell(r)}"
+            f" {_verdict(span, float(np.ptp(ref)), 'larger', 'smaller')}; at equal phase"
+            f" over the last {LAST} steps it differs from the SLIP's GRF by"
+            f" {_fmt(dev['force_rms'], '.0f')} N RMS (max {_fmt(dev['force_max'], '.0f')} N);"
+            f" the new leg's spring engages at"
+            f" {_fmt(float(np.mean(engage)) if engage else None, '.0f')} N on average (the"
+            f" SLIP's at 0 N). {_fell(r)}"
         )
     s.append(
         "\n**Ours vs the paper.** The paper: the force varies more for the multibody"
@@ -489,7 +559,7 @@ def _fig11_12(c: _Inputs) -> list[str]:
         " their default run only.\n"
     )
     s += [_img(paths, f"energy_{n}", out) for n in solvers]
-    study = [r for r in runs if r.params.solver in ENERGY_SOLVERS]
+    study = [r for r in runs if r.params.solver in ENERGY_SOLVERS and not r.extension]
     lines = []
     for r in study:
         if r.result is None or not r.result.steps:
@@ -499,16 +569,25 @@ def _fig11_12(c: _Inputs) -> list[str]:
         e_d = res.params.E_d if res.params.E_d is not None else sp.E
         jumps = energy_jumps(res)
         last = res.steps[-1].slip_energy_vlo - e_d
-        rate = energy_rate(res)
+        losses = [x.impact_energy_loss for x in res.steps[:LAST]]
         text = (
             f"- `{r.name}` (k_E = {k:g} 1/s): the SLIP energy jumps by"
-            f" {_fmt(float(jumps.mean()) if len(jumps) else None, '.2f')} J per touchdown;"
-            f" E - E_d = {last:+.2f} J at the last VLO; fitted rate {rate:.2f} 1/s"
+            f" {_fmt(float(jumps.mean()) if len(jumps) else None, '.2f')} J per touchdown,"
+            f" the robot loses {np.mean(losses):.2f} J per impact over its first"
+            f" {len(losses)} steps; E - E_d = {last:+.2f} J at the last VLO"
         )
         if k:
-            text += f" (time constant {1 / rate:.3f} s vs 1/k_E = {1 / k:.3f} s)."
+            rate = energy_rate(res)
+            text += (
+                f"; fitted rate {rate:.2f} 1/s (time constant {1 / rate:.3f} s vs 1/k_E ="
+                f" {1 / k:.3f} s)."
+            )
         else:
-            text += " (no law: the energy only drifts)."
+            drop = res.steps[-1].slip_energy_vlo - res.steps[0].slip_energy_vlo
+            text += (
+                f"; no law: a staircase down, {drop:+.1f} J from the first to the last VLO,"
+                f" and the run {'walks on' if res.outcome is Outcome.OK else 'falls'}."
+            )
         lines.append(text + (" " + _fell(r) if _fell(r) else ""))
     s.append(
         "\n**Ours vs the paper.** The paper: without the law (k_E = 0) the robot loses"
@@ -562,3 +641,48 @@ def _fig13_14(c: _Inputs) -> list[str]:
         + "\n".join(lines)
     )
     return s
+
+
+def _extension_section(c: _Inputs) -> list[str]:
+    """Beyond the paper: the soft landing (`landing="ground"`) beside the paper's design."""
+    if not c.extensions:
+        return []
+    base = {r.params.solver: r for r in c.main}
+    rows = []
+    for ext in c.extensions:
+        for run in (base.get(ext.params.solver), ext):
+            if run is None:
+                continue
+            r = run.result
+            if r is None or not r.steps:
+                rows.append([run.name, run.params.landing, run.outcome] + ["–"] * 4)
+                continue
+            steps = r.steps[: ext.steps]  # the same number of steps for both
+            td = [x.touchdown_leg_angle - (math.pi - r.gait.params.alpha) for x in steps]
+            spring = new_spring_potential(r)[: len(steps)]
+            rows.append(
+                [
+                    run.name,
+                    run.params.landing,
+                    f"{outcome_text(r)}, {touchdowns_text(r)}",
+                    f"{np.mean([x.impact_energy_loss for x in steps]):.2f}",
+                    f"{np.max(np.abs(td)):.4f}",
+                    _fmt(float(spring.mean()) if len(spring) else None, ".2f"),
+                    f"{np.mean([x.step_time for x in steps]):.4f}",
+                ]
+            )
+    table = markdown_table(
+        ["run", "landing", "outcome", "impact loss per step [J]",
+         "largest touchdown angle error [rad]", "new spring's potential at touchdown [J]",
+         "step time [s]"],
+        rows,
+    )  # fmt: skip
+    return [
+        "\n## Beyond the paper: the soft landing\n",
+        "With `landing=\"ground\"` the swing spline ends with a slope that makes the foot"
+        f" land at {100 * WalkingParams().landing_speed:g} cm/s relative to the ground"
+        " instead of with the CoM's velocity: the impact takes less energy, but the leg"
+        " lands a little off the angle of attack and its virtual spring starts compressed."
+        f" Over the first {c.extensions[0].steps} steps of each run:\n",
+        table,
+    ]

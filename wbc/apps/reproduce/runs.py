@@ -13,13 +13,18 @@ from wbc.apps.walk import WalkResult, walk
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.tasks.walking import SOLVER_NAMES, SlipGait, WalkingParams
 
-#: steps per run by default: with 20, fl, wqp and hqp converge on the VLO section within
-#: the run (15 left them settling, nullspace not yet converging)
-DEFAULT_STEPS = 20
+#: steps of each solver's main run by default: long enough for its VLO section to
+#: converge (theta spread of the last 5 VLOs below 0.01 rad; nullspace needs ~60)
+DEFAULT_STEPS = 70
+#: steps of the energy study and of the extension runs: the impact staircase of k_E = 0
+#: and the recovery of k_E = 2, 10 (time constants 0.5, 0.1 s) show within a few steps
+STUDY_STEPS = 12
 #: energy gains of the Fig. 11/12 study [1/s] (module docstring)
 ENERGY_GAINS = (0.0, 2.0, 10.0)
 #: the solvers of the paper's energy study (Fig. 11: fl, Fig. 12: nullspace)
 ENERGY_SOLVERS = ("fl", "nullspace")
+#: runs beyond the paper, beside its own: name -> (solver, settings changed)
+EXTENSIONS = {"fl_ground": ("fl", {"landing": "ground"})}
 #: relative cost per step, to start the slow runs first (measured, 2 cores)
 _COST = {"wqp": 3.0, "hqp": 2.0, "nullspace": 1.5, "fl": 1.0}
 
@@ -29,14 +34,18 @@ class Run:
     """One closed-loop run of the study: its settings and, once done, its result.
 
     Attributes:
-        name: file-name key (``fl``, ``fl_kE2``, ...).
+        name: file-name key (``fl``, ``fl_kE2``, ``fl_ground``, ...).
         params: the controller settings.
+        steps: steps to walk.
+        extension: a run beyond the paper's design (shown beside the paper's runs).
         result: the finished run (None if it raised).
         error: the exception text of a run that raised.
     """
 
     name: str
     params: WalkingParams
+    steps: int = DEFAULT_STEPS
+    extension: bool = False
     result: WalkResult | None = None
     error: str | None = None
     summary: dict = field(default_factory=dict)
@@ -49,9 +58,14 @@ class Run:
 
 
 def plan(
-    solvers: Sequence[str], energy_gains: Sequence[float], base: WalkingParams | None = None
+    solvers: Sequence[str],
+    energy_gains: Sequence[float],
+    base: WalkingParams | None = None,
+    steps: int = DEFAULT_STEPS,
+    study_steps: int = STUDY_STEPS,
 ) -> list[Run]:
-    """The runs of the study: each solver at base.k_E, then the energy study.
+    """The runs of the study: each solver at base.k_E for `steps`, then the energy study
+    and the extensions (`EXTENSIONS`, for the solvers asked for) for `study_steps`.
 
     Raises:
         UnknownNameError: an unknown solver; InvalidParameterError: a bad gain or no
@@ -63,11 +77,14 @@ def plan(
     for s in solvers:
         if s not in SOLVER_NAMES:
             raise UnknownNameError("solver", s, SOLVER_NAMES)
-    runs = [Run(s, base.with_solver(s)) for s in dict.fromkeys(solvers)]
+    runs = [Run(s, base.with_solver(s), steps) for s in dict.fromkeys(solvers)]
     for s in (s for s in ENERGY_SOLVERS if s in solvers):
         for k in dict.fromkeys(checks.nonnegative("energy gain", k, "[1/s]") for k in energy_gains):
             if k != base.k_E:
-                runs.append(Run(f"{s}_kE{k:g}", base.with_solver(s, k_E=k)))
+                runs.append(Run(f"{s}_kE{k:g}", base.with_solver(s, k_E=k), study_steps))
+    for name, (s, changes) in EXTENSIONS.items():
+        if s in solvers:
+            runs.append(Run(name, base.with_solver(s, **changes), study_steps, extension=True))
     return runs
 
 
@@ -104,27 +121,26 @@ def collect(run: Run, result: Callable[[], WalkResult]) -> None:
 
 def run_all(
     runs: list[Run],
-    steps: int,
     gait: SlipGait,
     jobs: int,
     finished: Callable[[Run, int], None],
     step_lines: bool = True,
 ) -> None:
-    """Walk every run for `steps` steps on `jobs` worker processes (1 = in this process)
+    """Walk every run for its steps on `jobs` worker processes (1 = in this process)
     and `collect` each; `finished(run, count)` is called as each one ends.
 
-    The slow solvers start first (`_COST`); `step_lines` lets the runs print their
-    per-step lines to stderr.
+    The costly runs start first (`_COST` times steps); `step_lines` lets the runs print
+    their per-step lines to stderr.
     """
-    order = sorted(runs, key=lambda r: -_COST[r.params.solver])
+    order = sorted(runs, key=lambda r: -_COST[r.params.solver] * r.steps)
     if jobs == 1:
         for done, run in enumerate(order, 1):
-            collect(run, lambda run=run: _walk(run.name, run.params, steps, gait, step_lines))
+            collect(run, lambda run=run: _walk(run.name, run.params, run.steps, gait, step_lines))
             finished(run, done)
     else:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             futures = {
-                pool.submit(_walk, r.name, r.params, steps, gait, step_lines): r for r in order
+                pool.submit(_walk, r.name, r.params, r.steps, gait, step_lines): r for r in order
             }
             for done, fut in enumerate(as_completed(futures), 1):
                 collect(futures[fut], fut.result)

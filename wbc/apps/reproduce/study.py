@@ -18,15 +18,18 @@ from wbc.apps.reproduce.report import markdown
 from wbc.apps.reproduce.runs import (
     DEFAULT_STEPS,
     ENERGY_GAINS,
+    STUDY_STEPS,
     Run,
     outcome_text,
     plan,
     run_all,
     touchdowns_text,
 )
-from wbc.exceptions import InvalidParameterError
 from wbc.sim.slip import SlipResult
 from wbc.tasks.walking import SOLVER_NAMES, SlipGait, slip_gait
+
+#: bounds of what a user value may ask for (a run of 10^4 steps takes hours)
+MAX_STEPS, MAX_JOBS = 10_000, 64
 
 
 @dataclass
@@ -55,7 +58,8 @@ def reproduce(
     Args:
         out_dir: output folder (created); figures, ``report.md``, ``summary.json``
             and (with `save_logs`) the runs' logs ``logs/<run>.npz``.
-        steps: steps per run.
+        steps: steps of each solver's main run (the energy study and the extensions
+            walk min(steps, `STUDY_STEPS`)).
         solvers: solvers to compare (the energy study runs for fl and nullspace).
         energy_gains: gains k_E of the energy study [1/s].
         jobs: worker processes for the runs (1 = in this process).
@@ -70,18 +74,17 @@ def reproduce(
         InvalidParameterError, UnknownNameError: bad steps, jobs, solvers or gains.
     """
     t0 = time.perf_counter()
-    steps = checks.positive("steps", steps)
-    jobs = checks.positive("jobs", jobs)
-    for name, value in (("steps", steps), ("jobs", jobs)):
-        if value != int(value):
-            raise InvalidParameterError(f"{name} must be a whole number, got {value!r}")
-    steps, jobs = int(steps), int(jobs)
+    steps = checks.integer("steps", steps, 1, MAX_STEPS)
+    jobs = checks.integer("jobs", jobs, 1, MAX_JOBS)
     say = progress or progress_to_stderr
-    runs = plan(solvers, energy_gains)
+    runs = plan(solvers, energy_gains, steps=steps, study_steps=min(steps, STUDY_STEPS))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     gait = slip_gait()
-    say(f"[reproduce] {len(runs)} runs of {steps} steps with {jobs} job(s) -> {out}")
+    say(
+        f"[reproduce] {len(runs)} runs ({steps} steps for each solver's main run,"
+        f" {min(steps, STUDY_STEPS)} for the others) with {jobs} job(s) -> {out}"
+    )
 
     def finished(run: Run, done: int) -> None:
         r = run.result
@@ -96,7 +99,7 @@ def reproduce(
             f" (elapsed {time.perf_counter() - t0:.0f} s)"
         )
 
-    run_all(runs, steps, gait, jobs, finished, step_lines)
+    run_all(runs, gait, jobs, finished, step_lines)
 
     done_runs = [r for r in runs if r.result is not None]
     duration = max((r.result.sim_time for r in done_runs), default=1.0)
@@ -128,7 +131,7 @@ def _figures(
     yield from slip_figures.items()
     for solver, result in main.items():
         study = sorted(
-            (r.result for r in runs if r.params.solver == solver and r.result),
+            (r.result for r in runs if r.params.solver == solver and r.result and not r.extension),
             key=lambda r: r.params.k_E,
         )
         yield f"configurations_{solver}", figures.configurations(result)

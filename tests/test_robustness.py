@@ -339,9 +339,11 @@ def test_drift_compares_first_and_last_windows():
     "argv, needle",
     [
         (["robustness", "--solver", "bogus"], "unknown solver 'bogus'"),
-        (["robustness", "--jobs", "0"], "--jobs must be > 0"),
-        (["robustness", "--jobs", "1.5"], "--jobs must be a whole number"),
-        (["robustness", "--soak", "-5"], "--soak must be > 0"),
+        (["robustness", "--jobs", "0"], "argument --jobs: value must be an integer in [1, 64]"),
+        (["robustness", "--jobs", "1e308"], "argument --jobs: value must be an integer in [1, 64]"),
+        (["robustness", "--jobs", "1.5"], "argument --jobs: value must be an integer in [1, 64]"),
+        (["robustness", "--soak", "-5"], "--soak: value must be an integer in [1, 100000]"),
+        (["robustness", "--out", "/dev/null/x"], "argument --out: '/dev/null/x' is not a folder"),
         (["robustness", "--sections", "wind"], "unknown section 'wind'"),
         (["robustness", "--ground-tolerance", "-1"], "--ground-tolerance must be > 0 [m]"),
     ],
@@ -390,7 +392,7 @@ def test_cli_plan_options_reach_the_plan_and_are_checked(capsys):
     R.StudyPlan(**changes)  # a valid plan
     quick = argparse.Namespace(**vars(ns), quick=True, ground_tolerance="1e-5")
     assert R.plan_from_options(quick) == replace(R.QUICK, **changes, ground_tolerance=1e-5)
-    with pytest.raises(InvalidParameterError, match="--steps must be a whole number"):
+    with pytest.raises(InvalidParameterError, match="--steps must be an integer"):
         R.plan_changes(argparse.Namespace(**{**vars(ns), "steps": "2.5"}))
     assert main(["robustness", "--phases", "sideways", "--solver", "fl"]) == 2
     assert "sideways" in capsys.readouterr().err

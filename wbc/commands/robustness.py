@@ -27,6 +27,8 @@ import argparse
 import json
 import sys
 
+from wbc.commands.argtypes import count, out_dir
+
 HELP = "robustness study: pushes, model mismatch, noise, delay, uneven ground"
 
 
@@ -42,9 +44,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="coarse plan, a few minutes")
     parser.add_argument("--sections", nargs="+", metavar="SEC", help="push mismatch noise ...")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--out", metavar="DIR", help="write the report, JSON and figures")
-    parser.add_argument("--jobs", default="2", metavar="J", help="worker processes (default 2)")
-    parser.add_argument("--soak", metavar="N", help="soak test: walk N steps per solver")
+    parser.add_argument(
+        "--out", type=out_dir, metavar="DIR", help="write the report, JSON and figures"
+    )
+    parser.add_argument(
+        "--jobs", type=count(1, 64), default=2, metavar="J", help="worker processes (default 2)"
+    )
+    parser.add_argument(
+        "--soak", type=count(1, 100_000), metavar="N", help="soak: walk N steps per solver"
+    )
     parser.add_argument("--steps", metavar="N", help="steps of the mismatch/noise/delay runs")
     parser.add_argument("--phases", nargs="+", metavar="P", help="push phases (default all)")
     parser.add_argument("--fields", nargs="+", metavar="F", help="mismatched model fields")
@@ -62,14 +70,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run `wbc robustness`."""
-    from wbc import checks
     from wbc.apps import robustness as R
     from wbc.tasks.walking import SOLVER_NAMES
 
-    jobs = R.whole_number("--jobs", args.jobs)
+    jobs = args.jobs
     solvers = args.solver or list(SOLVER_NAMES)
     if args.soak is not None:
-        result = R.soak(solvers, checks.positive("--soak", args.soak), jobs=jobs)
+        result = R.soak(solvers, args.soak, jobs=jobs)
         if args.out:
             R.write_soak(result, args.out)
         print(

@@ -260,16 +260,14 @@ def planned_pushes(
 # ------------------------------------------------------------------------ the command line
 
 
-def whole_number(name: str, text: str) -> int:
-    """A count given on the command line as `text` (a whole number > 0).
+def whole_number(name: str, text: str, hi: int = 100_000) -> int:
+    """A count given on the command line as `text` (a whole number in [1, hi]: counts set
+    how much runs, so they are bounded).
 
     Raises:
-        InvalidParameterError: not a number > 0 or not whole; the message names `name`.
+        InvalidParameterError: not a whole number in range; the message names `name`.
     """
-    value = checks.positive(name, text)
-    if value != int(value):
-        raise InvalidParameterError(f"{name} must be a whole number, got {text!r}")
-    return int(value)
+    return checks.integer(name, checks.finite(name, text), 1, hi)
 
 
 def plan_changes(options: Any) -> dict[str, Any]:
@@ -290,7 +288,7 @@ def plan_changes(options: Any) -> dict[str, Any]:
     if options.levels:
         changes["levels"] = tuple(checks.finite("--levels", x) for x in options.levels)
     if options.delays:
-        changes["delays"] = tuple(whole_number("--delays", x) for x in options.delays)
+        changes["delays"] = tuple(whole_number("--delays", x, 1000) for x in options.delays)
     if options.terrain:
         changes["terrain"] = tuple(checks.finite("--terrain", x) for x in options.terrain)
     return changes

@@ -276,9 +276,7 @@ def _check_solvers(solvers: Sequence[str]) -> list[str]:
 
 
 def _check_jobs(jobs: int) -> int:
-    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
-        raise InvalidParameterError(f"jobs must be an int >= 1, got {jobs!r}")
-    return jobs
+    return checks.integer("jobs", jobs, 1, 64)
 
 
 def study(
@@ -396,9 +394,7 @@ def soak(
         The window shrinks to a third of the steps walked when fewer than 3 windows.
     """
     solvers, jobs = _check_solvers(solvers), _check_jobs(jobs)
-    steps = checks.positive("soak steps", steps)
-    if steps != int(steps):
-        raise InvalidParameterError(f"soak steps must be a whole number, got {steps!r}")
+    steps = checks.integer("soak steps", steps, 1, 100_000)
     say, gait, t0 = progress or progress_to_stderr, nominal_gait(), time.perf_counter()
     out: dict[str, dict[str, Any]] = {}
 

@@ -170,3 +170,80 @@ def test_no_solver_returns_a_non_finite_torque(solver: str, scale: float, sign: 
     sol = works_or_wbc_error(lambda: get_solver(solver).solve(stack, ROBOT.update(Q, Q * 0)))
     if sol is not None:
         assert np.isfinite(sol.tau).all()
+
+
+# ------------------------------------------------------------------ the wbc command
+
+
+class _ReachedTheJob(Exception):
+    """Raised by the stand-ins of the jobs: the arguments passed every check."""
+
+
+def _stand_in(*_args, **_kwargs):
+    raise _ReachedTheJob
+
+
+#: the first heavy call of each command, replaced so that valid junk does not run a job
+_JOBS = (
+    "wbc.apps.walk.walk",
+    "wbc.sim.slip_poincare.find_fixed_points",
+    "wbc.sim.slip_poincare.gait_map",
+    "wbc.apps.bench.biped_scenario",
+    "wbc.apps.live.LiveSession",
+    "wbc.apps.reproduce.reproduce",
+    "wbc.apps.robustness.study",
+    "wbc.apps.robustness.soak",
+)
+
+
+def _value_options() -> list[tuple[str, str, object]]:
+    """(command, option, nargs) of every option of every command that takes a value."""
+    from wbc.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    return [
+        (name, action.option_strings[-1], action.nargs)
+        for name, p in sub.choices.items()
+        for action in p._actions
+        if action.option_strings and action.nargs != 0 and action.dest != "help"
+    ]
+
+
+TEXTS = st.one_of(
+    st.sampled_from(["nan", "inf", "-inf", "1e308", "-1", "0", "1.5", "3", "1e400", "abc", "",
+                     "fl", "wqp", "hip", "/dev/null/x", "999.1.1.1", "-0.1", "push"]),
+    st.text(max_size=5),
+)  # fmt: skip
+
+
+CLI_FUZZ = settings(  # each example builds the whole parser: a third of the examples
+    max_examples=max(EXAMPLES // 3, 20), deadline=None, suppress_health_check=list(HealthCheck)
+)
+
+
+@CLI_FUZZ
+@given(option=st.sampled_from(_value_options()), values=st.lists(TEXTS, min_size=1, max_size=3))
+def test_the_wbc_command(option, values) -> None:
+    """Any value of any option: a one-line error with status 2, or it reaches the job."""
+    import contextlib
+    import io
+    from unittest import mock
+
+    from wbc.cli import main
+
+    command, flag, nargs = option
+    argv = [command, flag, *(values if nargs in ("+", "*") else values[:1])]
+    err = io.StringIO()
+    with contextlib.ExitStack() as stack:
+        for target in _JOBS:
+            stack.enter_context(mock.patch(target, _stand_in))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        stack.enter_context(contextlib.redirect_stdout(io.StringIO()))
+        try:
+            status = main(argv)
+        except _ReachedTheJob:
+            return
+    assert status == 2, (argv, status, err.getvalue())
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"wbc {command}: error: "), (argv, lines)

@@ -181,3 +181,35 @@ def test_violations_leave_out_the_held_touchdown_sample():
     duration, peak = violations(result)
     assert duration == pytest.approx(3e-4) and peak == 5.0
     assert violations(result, held=True) == (pytest.approx(1e-4), 300.0)
+
+
+def test_a_positive_slip_energy_jump_is_the_new_springs_potential():
+    """A foot that lands short of l0 starts its virtual spring compressed: the SLIP energy
+    jumps up by 0.5 k (l0 - l)^2 at that touchdown, while the CoM's kinetic part of the
+    jump stays a loss. Checked on a walk whose swing aims at a leg 5 cm shorter than l0
+    from the second step on, beside the paper's design (which lands at l0)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from wbc.sim.hybrid import HybridSimulator
+    from wbc.sim.loop import ClosedLoop
+    from wbc.tasks.walking import WalkingController, WalkingParams, initial_state, slip_gait
+
+    gait = slip_gait()
+
+    def run(swing_l0: float):
+        controller = WalkingController(WalkingParams(solver="fl"), gait=gait)
+        state0 = initial_state(controller)
+        controller.swing.l0 = swing_l0  # the swings planned after the first take-off
+        log = ClosedLoop(controller, HybridSimulator()).run(state0, 1.5, max_steps=3)
+        return SimpleNamespace(gait=gait, log=log, controller_log=controller.log.arrays())
+
+    for r in (run(gait.params.l0), run(gait.params.l0 - 0.05)):
+        jumps, spring = R.energy_jumps(r), R.new_spring_potential(r)
+        assert len(jumps) == len(spring) >= 2
+        assert np.all(jumps - spring < 0.0), (jumps, spring)  # the kinetic part: a loss
+    paper, short = run(gait.params.l0), run(gait.params.l0 - 0.05)
+    assert np.all(R.new_spring_potential(paper) < 0.05)  # lands at l0: nothing added
+    spring, jumps = R.new_spring_potential(short), R.energy_jumps(short)
+    assert spring.max() > 5.0 and jumps.max() > 0.0  # a jump up, made by the spring

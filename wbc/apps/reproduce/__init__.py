@@ -29,6 +29,9 @@ from wbc.apps.reproduce.metrics import (
     energy_rate,
     height_deviation,
     mean_gait,
+    new_spring_potential,
+    phase_deviation,
+    phase_lag,
     violations,
 )
 from wbc.apps.reproduce.report import CONVERGED, PAPER, markdown
@@ -63,6 +66,9 @@ __all__ = [
     "height_deviation",
     "markdown",
     "mean_gait",
+    "new_spring_potential",
+    "phase_deviation",
+    "phase_lag",
     "plan",
     "reproduce",
     "run_all",

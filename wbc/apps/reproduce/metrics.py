@@ -101,17 +101,25 @@ def energy_rate(result: WalkResult, guard: float = 2e-3) -> float:
 
 
 def new_spring_potential(result: WalkResult) -> np.ndarray:
-    """Potential of the new leg's virtual spring as it engages at each touchdown [J]:
-    0.5 k (l0 - l)^2 for a touchdown leg length l < l0, else 0.
+    """Potential of the new leg's virtual spring as it engages, per touchdown of
+    `touchdown_rows` (aligned with `energy_jumps`) [J]: 0.5 k (l0 - l)^2 for a leg
+    (new foot to CoM) of length l < l0 at the touchdown, else 0.
 
     The SLIP's leg lands at exactly l0 (no potential); a robot foot that lands closer to
     the CoM starts its spring compressed, which adds this much to the SLIP energy of the
-    CoM state at the touchdown (`energy_jumps`).
+    CoM state at the touchdown.
     """
-    p = result.gait.params
-    lengths = np.array([s.touchdown_leg_length for s in result.steps], dtype=float)
-    lengths = lengths[np.isfinite(lengths)]
-    return 0.5 * p.k * np.clip(p.l0 - lengths, 0.0, None) ** 2
+    p, log = result.gait.params, result.log
+    t = result.controller_log["t"]
+    rows = set(touchdown_rows(result))
+    out = []
+    for e in log.events_of(EventKind.TOUCHDOWN):
+        if int(np.searchsorted(t, e.t)) not in rows:
+            continue
+        j = min(int(np.searchsorted(log.t, e.t)), len(log.t) - 1)
+        length = float(np.linalg.norm(log.com[j] - np.asarray(e.details["foot"])))
+        out.append(0.5 * p.k * max(p.l0 - length, 0.0) ** 2)
+    return np.array(out)
 
 
 def slip_phase_profile(slip: SlipResult, y: np.ndarray, step_time: float, points: int = 101):

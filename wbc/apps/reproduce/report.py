@@ -166,6 +166,19 @@ def _comparison_table(main: list[Run], fp, slip_gm: GaitMetrics) -> str:
     return markdown_table(header, [[rows[i]] + [c[i] for c in cols] for i in range(len(rows))])
 
 
+def _jump_parts(jumps: np.ndarray, spring: np.ndarray) -> str:
+    """What a positive SLIP-energy jump is made of: the new spring's potential, with the
+    rest (the CoM's kinetic change across the impact) at most ... at any touchdown."""
+    if not len(jumps) or len(jumps) != len(spring) or jumps.max() <= 0.0:
+        return ""
+    rest = jumps - spring
+    return (
+        f" (up to {jumps.max():+.2f} J: the new spring's potential, up to {spring.max():.2f}"
+        f" J where the foot landed short of l0; the rest, the CoM's kinetic change, is at"
+        f" most {rest.max():+.2f} J at any touchdown)"
+    )
+
+
 def _solve_times(summary: dict) -> str:
     """Median / p90 of the control step [us], or a dash for a run without a tick."""
     t = summary.get("solve_time_us")
@@ -570,11 +583,12 @@ def _fig11_12(c: _Inputs) -> list[str]:
         jumps = energy_jumps(res)
         last = res.steps[-1].slip_energy_vlo - e_d
         losses = [x.impact_energy_loss for x in res.steps[:LAST]]
+        spring = new_spring_potential(res)
         text = (
             f"- `{r.name}` (k_E = {k:g} 1/s): the SLIP energy jumps by"
-            f" {_fmt(float(jumps.mean()) if len(jumps) else None, '.2f')} J per touchdown,"
-            f" the robot loses {np.mean(losses):.2f} J per impact over its first"
-            f" {len(losses)} steps; E - E_d = {last:+.2f} J at the last VLO"
+            f" {_fmt(float(jumps.mean()) if len(jumps) else None, '.2f')} J per touchdown"
+            f"{_jump_parts(jumps, spring)}, the robot loses {np.mean(losses):.2f} J per impact"
+            f" over its first {len(losses)} steps; E - E_d = {last:+.2f} J at the last VLO"
         )
         if k:
             rate = energy_rate(res)

@@ -432,3 +432,14 @@ def test_a_bare_string_of_contacts_is_refused_with_the_known_names():
         robot.update([1.4, 0.4, 2.9, -0.4, -0.23], np.zeros(5), contacts="swing_foot")
     with pytest.raises(InvalidParameterError, match="sequence of contact names"):
         robot.update([1.4, 0.4, 2.9, -0.4, -0.23], np.zeros(5), contacts=3)
+
+
+def test_an_unknown_name_lists_the_close_matches():
+    from wbc.model import RobotModel
+    from wbc.sim.biped import build_model
+
+    with pytest.raises(UnknownNameError, match=r"frame 'swing_fot' \(did you mean 'swing_foot'"):
+        RobotModel(build_model(), frames=["swing_fot"])
+    with pytest.raises(UnknownNameError, match=r"'nullspac' \(did you mean 'nullspace'\?\)"):
+        get_solver("nullspac")
+    assert "did you mean" not in str(UnknownNameError("solver", "lqr", ["fl", "wqp"]))

@@ -6,6 +6,7 @@ the call without reading the source.
 
 from __future__ import annotations
 
+import difflib
 from typing import Any
 
 
@@ -31,7 +32,11 @@ class UnknownNameError(WbcError, KeyError):
 
     def __init__(self, kind: str, name: str, available: list[str] | tuple[str, ...]):
         self.kind, self.name, self.available = kind, name, sorted(available)
-        super().__init__(f"unknown {kind} {name!r}; available: {', '.join(self.available)}")
+        close = difflib.get_close_matches(str(name), self.available, n=3, cutoff=0.6)
+        hint = f" (did you mean {', '.join(map(repr, close))}?)" if close else ""
+        super().__init__(
+            f"unknown {kind} {name!r}{hint}; available: {', '.join(self.available)}"
+        )
 
     def __str__(self) -> str:  # KeyError would quote the whole message
         return str(self.args[0])

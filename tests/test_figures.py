@@ -219,6 +219,7 @@ def test_energy_axes_fit_the_runs_that_walked(run, fallen):
     (cross,) = [ln for ln in top.get_lines() if ln.get_marker() == "x"]
     assert cross.get_xdata()[0] == pytest.approx(log["t"][-1])
     assert cross.get_ydata()[0] == pytest.approx(hi)  # clipped to the top of the axes
+    assert figures.energy([run, runaway], t_max=0.02).axes[0].get_xlim() == (0.0, 0.02)
     # every run failed: the axes fit them all
     alone, _ = figures.energy([runaway]).axes
     assert alone.get_ylim()[1] > 1900.0

@@ -246,4 +246,7 @@ def test_the_wbc_command(option, values) -> None:
             return
     assert status == 2, (argv, status, err.getvalue())
     lines = err.getvalue().strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"wbc {command}: error: "), (argv, lines)
+    # the subcommand reports its own options; the top parser what it cannot place (a
+    # value like "-inf" reads as an unknown option)
+    assert len(lines) == 1, (argv, lines)
+    assert lines[0].startswith((f"wbc {command}: error: ", "wbc: error: ")), (argv, lines)

@@ -235,14 +235,15 @@ def spring_forces(result: WalkResult, slip: SlipResult | None = None, last: int 
 # ---------------------------------------------------------------- Fig. 11/12
 
 
-def energy(results: Sequence[WalkResult]) -> Figure:
+def energy(results: Sequence[WalkResult], t_max: float | None = None) -> Figure:
     """Fig. 11/12: SLIP energy of the robot's CoM state over time, one line per run.
 
     Meant for one solver at several gains k_E (0 = no energy law). The lower panel is
     the robot's own mechanical energy (kinetic + potential), which the controller does
     not regulate. The axes fit the runs that walked to the end: a run that fell is
     drawn up to its fall, clipped to those axes, with its outcome and time in the
-    legend and a cross where it ended.
+    legend and a cross where it ended. `t_max` [s] ends the time axis (e.g. at the
+    span of the energy study when one run of it walks much longer).
     """
     fig = Figure(figsize=(11, 6), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
@@ -260,6 +261,8 @@ def energy(results: Sequence[WalkResult]) -> Figure:
     for value in e_d:
         top.axhline(value, color="k", lw=0.8, ls=":", label=f"E_d = {value:g} J")
     top.set_ylim(*_limits(walked, e_d))
+    if t_max is not None:
+        top.set_xlim(0.0, t_max)
     robot = np.concatenate([r.log.total_energy for r in walked])
     pad = 0.05 * max(float(np.ptp(robot)), 1.0)
     bottom.set_ylim(float(robot.min()) - pad, float(robot.max()) + pad)

@@ -136,5 +136,6 @@ def _figures(
         )
         yield f"configurations_{solver}", figures.configurations(result)
         yield f"spring_forces_{solver}", figures.spring_forces(result, slip)
-        yield f"energy_{solver}", figures.energy(study)
+        others = [r.sim_time for r in study if r is not result]
+        yield f"energy_{solver}", figures.energy(study, t_max=max(others) if others else None)
         yield f"poincare_{solver}", figures.poincare(result)

@@ -71,7 +71,7 @@ from wbc.sim.biped_model import FRAMES, BipedParams, build_model
 from wbc.sim.clik import initial_state as clik_initial_state
 from wbc.sim.interface import ControlOutput, Mode, SimState, takeoff_state
 from wbc.sim.slip import simulate
-from wbc.sim.slip_model import EnergyControl, SlipParams, spring_force, vlo_state
+from wbc.sim.slip_model import EnergyControl, SlipParams, spring_force, spring_kernel, vlo_state
 from wbc.sim.slip_poincare import FixedPoint, find_fixed_points
 from wbc.solvers import available_backends, available_solvers, get_solver
 from wbc.stack import Stack
@@ -325,28 +325,64 @@ class WalkingParams:
 
 
 class ControllerLog:
-    """Per-tick quantities of the controller (the plant logs its own).
+    """Per-tick record of the controller (the plant logs its own).
 
-    Fields, one entry per tick: t [s]; phase (1 single, 2 double); slip_energy [J]
-    of the robot's CoM state; leg_force (2,) vertical virtual spring force per
-    physical leg [N]; solve_time [s].
+    Each tick appends one row of what the controller saw (time, phase, the CoM state and
+    each physical leg's virtual foot, if its spring is active) and its solve time; the
+    SLIP energy and the spring forces are derived from those rows on access, after the
+    run, not in the control loop.
+
+    Fields (arrays, one entry per tick): t [s]; phase (1 single, 2 double);
+    slip_energy [J] of the robot's CoM state with its active springs (`slip_energy`);
+    leg_force (n, 2) vertical virtual spring force per physical leg [N] (eq. (1));
+    solve_time [s].
 
     Args:
+        slip: the template, for the springs and the energy.
         max_len: keep only the last `max_len` ticks (None: all).
     """
 
     FIELDS = ("t", "phase", "slip_energy", "leg_force", "solve_time")
+    #: columns of a row: t, phase, x, z, vx, vz, then per physical leg (active, foot
+    #: x, foot z), then the solve time
+    _T, _PHASE, _X, _V, _LEGS, _SOLVE = 0, 1, slice(2, 4), slice(4, 6), (6, 9), 12
 
-    def __init__(self, max_len: int | None = None) -> None:
-        for name in self.FIELDS:
-            setattr(self, name, deque(maxlen=max_len))
+    def __init__(self, slip: SlipParams, max_len: int | None = None) -> None:
+        self.slip = slip
+        self._rows: deque[tuple[float, ...]] = deque(maxlen=max_len)
 
-    def append(self, **values) -> None:
-        for name in self.FIELDS:
-            getattr(self, name).append(values[name])
+    def append(self, row: tuple[float, ...]) -> None:
+        """One tick's row (column layout above)."""
+        self._rows.append(row)
+
+    def __len__(self) -> int:
+        return len(self._rows)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: np.asarray(getattr(self, name)) for name in self.FIELDS}
+        """Every field as an array (derived quantities computed here, vectorized)."""
+        rows = np.array(self._rows, dtype=float).reshape(len(self._rows), 13)
+        p = self.slip
+        x, z = rows[:, 2], rows[:, 3]
+        vx, vz = rows[:, 4], rows[:, 5]
+        energy = 0.5 * p.m * (vx * vx + vz * vz) + p.m * p.g * z
+        force = np.zeros((len(rows), 2))
+        for leg, col in enumerate(self._LEGS):
+            on = rows[:, col] > 0.0
+            dx, dz = x[on] - rows[on, col + 1], z[on] - rows[on, col + 2]
+            _, force[on, leg], elastic = spring_kernel(p.k, p.l0, dx, dz)
+            energy[on] += elastic
+        return {
+            "t": rows[:, self._T].copy(),
+            "phase": rows[:, self._PHASE].astype(int),
+            "slip_energy": energy,
+            "leg_force": force,
+            "solve_time": rows[:, self._SOLVE].copy(),
+        }
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if name in ControllerLog.FIELDS:
+            return self.arrays()[name]
+        raise AttributeError(name)
 
 
 class WalkingController:
@@ -397,7 +433,7 @@ class WalkingController:
         )
         self.distribution = TorqueDistributionTask()
         self._biped = Biped(self.biped)
-        self.log = ControllerLog(max_len=log_length)
+        self.log = ControllerLog(self.slip, max_len=log_length)
         self._mode: Mode | None = None  # the phase of the last tick's stack
         self._leg = 0  # physical stance leg of the last tick's stack (`SimState.stance_leg`)
         self.solver = None
@@ -601,19 +637,17 @@ class WalkingController:
         return float(np.linalg.norm(self._biped.com(q) - foot))
 
     def _record(self, t, state, feet, active, solve_time) -> None:
-        mode = self._mode
-        x, v = state.com[[0, 2]], state.com_vel[[0, 2]]
-        forces = np.zeros(2)
+        """One row of `ControllerLog`: the CoM state and each physical leg's virtual
+        foot (active or not), in the model frame."""
+        com, vel = state.com, state.com_vel
+        legs = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         for foot, leg in zip(feet, (self._leg, 1 - self._leg)[: len(feet)], strict=True):
             if any(foot is f for f in active):
-                forces[leg] = spring_force(self.slip, x, foot)[1]
+                legs[3 * leg : 3 * leg + 3] = (1.0, float(foot[0]), float(foot[1]))
         self.log.append(
-            t=t,
-            phase=int(mode),
-            slip_energy=self.energy.energy(self.slip, x, v, active),
-            leg_force=forces,
-            solve_time=solve_time,
-        )
+            (t, float(self._mode), float(com[0]), float(com[2]), float(vel[0]),
+             float(vel[2]), *legs, solve_time)
+        )  # fmt: skip
 
 
 def initial_state(controller: WalkingController) -> SimState:

@@ -232,3 +232,21 @@ def test_wbc_walk_bad_solver_exits_2(capsys):
     assert cli.main(["walk", "--solver", "pid", "--steps", "1"]) == 2
     err = capsys.readouterr().err
     assert "pid" in err and "fl" in err and "Traceback" not in err
+
+
+def test_controller_log_derives_energy_and_forces_after_the_run(gait):
+    """The per-tick log keeps the CoM state and the active virtual feet; the SLIP energy
+    and the spring forces derived from them afterwards are `slip_energy` and eq. (1)."""
+    from wbc.sim.slip_model import slip_energy, spring_force
+
+    c = WalkingController(gait=gait)
+    s0 = initial_state(c)
+    c(0.0, s0)
+    state = c.robot.update(s0.q, s0.v)
+    x, v, foot = state.com[[0, 2]], state.com_vel[[0, 2]], np.zeros(2)
+    log = c.log.arrays()
+    assert len(c.log) == 1 and log["phase"][0] == int(Mode.SINGLE)
+    expected = slip_energy(gait.params, x, v, [foot])
+    assert log["slip_energy"][0] == pytest.approx(expected, rel=1e-12)
+    f_z = spring_force(gait.params, x, foot)[1]
+    np.testing.assert_allclose(log["leg_force"][0], [f_z, 0.0], rtol=1e-12)

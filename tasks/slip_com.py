@@ -210,6 +210,10 @@ class SlipComTask(Task):
         if isinstance(energy, Mapping):
             energy = _from_mapping(EnergyController, "energy", energy)
         self.slip = slip if slip is not None else SlipParams()
+        if not isinstance(self.slip, SlipParams):
+            raise InvalidParameterError(
+                f"slip must be a SlipParams or a dict of its fields, got {slip!r}"
+            )
         if energy is not None and not isinstance(energy, EnergyController):
             raise InvalidParameterError(f"energy must be an EnergyController, got {energy!r}")
         self.energy = energy

@@ -423,6 +423,13 @@ def test_fuzzer_escapes_are_typed(make, error, match):
         make()
 
 
+def test_slip_com_task_checks_its_template_at_construction():
+    from wbc.tasks.slip_com import SlipComTask
+
+    with pytest.raises(InvalidParameterError, match="slip must be a SlipParams"):
+        SlipComTask(slip="x")
+
+
 def test_a_bare_string_of_contacts_is_refused_with_the_known_names():
     from wbc.model import Contact, RobotModel
     from wbc.sim.biped import FRAMES, build_model

@@ -211,7 +211,7 @@ class FrameTask(_TrackingTask):
         target_acc: object = None,
         weights: object = None,
     ) -> None:
-        self.frame = frame
+        self.frame = checks.text("frame", frame)
         self.axes = _axes(axes)
         self._sel = axis_selector(self.axes)
         super().__init__(
@@ -361,7 +361,7 @@ class OrientationTask(_TrackingTask):
         force_kd: Gain = 0.0,
         weights: object = None,
     ) -> None:
-        self.frame = frame
+        self.frame = checks.text("frame", frame)
         n = _unit("normal", normal)
         u = _unit("reference", reference)
         u = u - (u @ n) * n

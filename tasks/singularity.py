@@ -76,7 +76,9 @@ class SingularityAvoidanceTask(Task):
         plane: Sequence[int] = PLANE,
     ) -> None:
         super().__init__(name, 1, kp, kd, force_kp, force_kd)
-        self.foot, self.knee, self.hip = foot, knee, hip
+        self.foot, self.knee, self.hip = (
+            checks.text("foot", foot), checks.text("knee", knee), checks.text("hip", hip)
+        )
         self.m0 = checks.positive("m0", m0, "[m^2]")
         if knee_side is not None and (
             isinstance(knee_side, bool)

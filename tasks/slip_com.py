@@ -218,7 +218,8 @@ class SlipComTask(Task):
             raise InvalidParameterError(f"energy must be an EnergyController, got {energy!r}")
         self.energy = energy
         self.plane = check_plane(plane)
-        self.stance_frame, self.feet_key = stance_frame, feet_key
+        self.stance_frame = checks.text("stance_frame", stance_frame)
+        self.feet_key = checks.text("feet_key", feet_key)
 
     def feet(self, state: State) -> list[np.ndarray]:
         """The active virtual legs' feet (x, z) [m] at this tick (module docstring)."""

@@ -137,7 +137,8 @@ class SwingFootTask(Task):
         self.gravity_mode, self.subtree_joints = check_gravity_projection(
             gravity_projection, subtree_joints
         )
-        self.foot_frame, self.stance_frame = foot_frame, stance_frame
+        self.foot_frame = checks.text("foot_frame", foot_frame)
+        self.stance_frame = checks.text("stance_frame", stance_frame)
         self.plane = check_plane(plane)
         self.beta_start: float | None = None
         self._spline: CubicSpline | None = None

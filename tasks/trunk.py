@@ -75,7 +75,7 @@ class TrunkOrientationTask(Task):
         self.gravity_mode, self.subtree_joints = check_gravity_projection(
             gravity_projection, subtree_joints
         )
-        self.frame = frame
+        self.frame = checks.text("frame", frame)
         self.plane = check_plane(plane)
         e = np.eye(3)
         self._normal = np.cross(e[self.plane[0]], e[self.plane[1]])

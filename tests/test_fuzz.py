@@ -69,6 +69,8 @@ ROBOT = RobotModel(
     base_contact=Contact("stance_foot", axes=(0, 2), mu=1.0),
 )
 Q = np.array([1.4, 0.4, 2.9, -0.4, -0.23])
+STATE = ROBOT.update(Q, np.zeros(5))
+CONTACT_STATE = ROBOT.update(Q, np.zeros(5), contacts=("swing_foot",))
 
 
 def _arguments(cls: type) -> list[str]:
@@ -98,13 +100,21 @@ def works_or_wbc_error(call):
 @FUZZ
 @given(spec=specs(TASK_TYPES))
 def test_task_constructors(spec: dict) -> None:
-    works_or_wbc_error(lambda: TASK_TYPES.build(spec))
+    """A task built from junk either refuses it or linearizes at a state (no stray error
+    deferred to the first tick)."""
+    task = works_or_wbc_error(lambda: TASK_TYPES.build(spec))
+    if task is not None:
+        works_or_wbc_error(lambda: task.compute(STATE))
 
 
 @FUZZ
 @given(spec=specs(CONSTRAINT_TYPES))
 def test_constraint_constructors(spec: dict) -> None:
-    works_or_wbc_error(lambda: CONSTRAINT_TYPES.build(spec))
+    """A constraint built from junk either refuses it or gives its rows at a state with
+    a contact."""
+    constraint = works_or_wbc_error(lambda: CONSTRAINT_TYPES.build(spec))
+    if constraint is not None:
+        works_or_wbc_error(lambda: constraint.rows(CONTACT_STATE))
 
 
 @FUZZ

@@ -184,7 +184,7 @@ class ContactConstraint(Constraint, ABC):
         super().__init__(name)
         if isinstance(contacts, str):
             contacts = (contacts,)
-        self.contacts = None if contacts is None else tuple(contacts)
+        self.contacts = None if contacts is None else checks.names("contacts", contacts)
 
     def _applies_to(self, state: State) -> list[Contact]:
         present = {c.frame: c for c in state.contacts}

@@ -403,6 +403,8 @@ def test_every_backend_agrees_with_proxqp(name: str, backend: str) -> None:
     assert np.abs(ref.tau).max() == pytest.approx(limit, abs=1e-5)  # an active inequality
     np.testing.assert_allclose(sol.tau, ref.tau, atol=1e-3 * limit)
     np.testing.assert_allclose(sol.qdd, ref.qdd, atol=1e-3 * np.abs(ref.qdd).max())
+    if backend == "qpsolvers:osqp":  # a backend that reports its count
+        assert sol.iterations > 0
 
 
 @pytest.mark.parametrize("name", ["fl", "nullspace", "wqp", "hqp"])

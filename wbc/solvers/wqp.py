@@ -249,7 +249,9 @@ class QpsolversBackend:
             self._x.pop(k, None)
             raise NoSolutionFound(f"{self.name}: no solution found", problem=p, status="not found")
         self._x[k] = sol.x
-        return np.array(sol.x, dtype=float), int(sol.extras.get("iter", 0) or 0)
+        # osqp and proxqp report their count in extras["info"].iter; daqp reports none
+        iterations = getattr(sol.extras.get("info"), "iter", 0) or 0
+        return np.array(sol.x, dtype=float), int(iterations)
 
 
 def available_backends() -> list[str]:

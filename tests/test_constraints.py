@@ -126,3 +126,39 @@ def test_registry() -> None:
     assert constraint_types() == ["cop_limit", "friction_cone", "normal_force", "torque_limit"]
     c = build_constraint({"type": "cop_limit", "foot_length": 0.2, "joint": 0, "name": "cop"})
     assert isinstance(c, CopLimit) and c.name == "cop"
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+# (docs/testing.md, "Mutation testing": each test names the mutants it kills)
+
+
+def test_cop_limit_on_a_named_contact_and_joint() -> None:
+    """Kills in CopLimit: the named contact dropped (-> the base contact), the parent's
+    _applies_to called without the state, the joint column nv - joint, `joint > na`, and
+    a non-integer joint accepted (`... and not isinstance(joint, int) ...`)."""
+    single, double = (SC.robot.update(*SC.states[p][3]) for p in ("single", "double"))
+    cop = CopLimit(0.2, joint=3, contact="swing_foot")
+    assert cop.contacts == ("swing_foot",)
+    assert cop.rows(single)[0].shape[0] == 0  # the swing foot is not in contact
+    A, lo, hi = cop.rows(double)
+    x = random_x(double)
+    f_n = x[-1]  # the swing foot's normal force (its lambda is the last block)
+    np.testing.assert_allclose(A @ x, [x[double.nv + 3] - 0.1 * f_n, x[double.nv + 3] + 0.1 * f_n])
+    assert lo.tolist() == [-np.inf, 0.0] and hi.tolist() == [0.0, np.inf]
+    with pytest.raises(InvalidParameterError, match="out of range"):
+        CopLimit(0.2, joint=5).rows(single)  # na = 5 torques: indices 0..4
+    with pytest.raises(InvalidParameterError, match="joint"):
+        CopLimit(0.2, joint=1.5)
+
+
+def test_names_reprs_and_rows_without_constraints() -> None:
+    """Kills: FrictionCone dropping its name; Constraint.__repr__ and Solver.__repr__
+    naming another type; stack_rows([]) with nx = None."""
+    from wbc.solvers import get_solver
+
+    state = SC.robot.update(*SC.states["double"][0])
+    assert FrictionCone(0.5, name="cone").name == "cone"
+    assert repr(NormalForce(name="n")) == "NormalForce(name='n')"
+    assert repr(get_solver("fl")) == "FeedbackLinearization()"
+    A, lo, hi = stack_rows([], state)
+    assert A.shape == (0, state.nx) and lo.shape == hi.shape == (0,)

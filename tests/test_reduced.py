@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
+import pinocchio as pin
 import pytest
 import scipy.linalg as sla
 
 from wbc.apps.bench import biped_scenario
 from wbc.exceptions import InvalidParameterError, SingularStackError
+from wbc.model import Contact, RobotModel
 from wbc.reduced import (
     ReducedModel,
     contact_dynamics,
@@ -15,6 +19,8 @@ from wbc.reduced import (
     distribute_torques,
     forward_dynamics,
     nullspace_basis,
+    project,
+    projector,
 )
 
 SC = biped_scenario()
@@ -108,3 +114,74 @@ def test_distribution_defaults_and_errors() -> None:
     np.testing.assert_array_equal(distribute_torques(single, r)[0], r)
     with pytest.raises(InvalidParameterError, match="W must be"):
         distribute(G, G.T @ r, np.ones(4), np.zeros(5))
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+# (docs/testing.md, "Mutation testing": each test names the mutants it kills)
+
+
+def test_reduced_model_without_contacts_is_the_full_model() -> None:
+    """Kills: qdd_p = None / np.zeros(None) in ReducedModel.from_state (no contacts)."""
+    state = SC.robot.update(*SC.states["single"][5])
+    red = ReducedModel.from_state(state)
+    np.testing.assert_array_equal(red.Gamma, np.eye(5))
+    np.testing.assert_array_equal(red.qdd_p, np.zeros(5))
+    np.testing.assert_allclose(red.M_a, state.M)
+    np.testing.assert_allclose(red.h_a, state.h)
+    np.testing.assert_allclose(red.g_a, state.g)
+    np.testing.assert_allclose(red.lift(np.ones(5)), np.ones(5))
+
+
+def test_project_and_projector_exact_and_damped() -> None:
+    """N^T tau of `project` is `projector`'s, exact by default and damped when asked.
+
+    Kills: project's default damping 0 -> 1; projector passing damping=None."""
+    state = DOUBLE[1]
+    J, Minv = state.J_com[[0, 2]], state.Minv
+    tau = RNG.normal(size=5)
+    N = projector(J, Minv)
+    np.testing.assert_allclose(J @ N, 0.0, atol=1e-10)
+    np.testing.assert_allclose(project(J, Minv, tau), N.T @ tau, atol=1e-10)
+    np.testing.assert_allclose(J @ Minv @ project(J, Minv, tau), 0.0, atol=1e-10)
+    d = 0.05
+    L = np.linalg.inv(J @ Minv @ J.T + d * np.eye(2))
+    Nd = np.eye(5) - Minv @ J.T @ L @ J
+    np.testing.assert_allclose(projector(J, Minv, d), Nd, atol=1e-10)
+    np.testing.assert_allclose(project(J, Minv, tau, d), Nd.T @ tau, atol=1e-10)
+    assert np.abs(Nd - N).max() > 1e-3  # the damping matters at this size
+
+
+def test_forward_dynamics_through_the_actuation_matrix() -> None:
+    """A floating base (S = [0; I], na < nv): tau enters as S tau.
+
+    Kills: forward_dynamics using tau itself (`... or True`) or S.dot(None)."""
+    model = pin.buildSampleModelHumanoid()
+    na = model.nv - 6
+    feet = ("rleg_effector_body", "lleg_effector_body")
+    S = np.vstack((np.zeros((6, na)), np.eye(na)))
+    robot = RobotModel(model, frames=feet, contacts=[Contact(f) for f in feet], actuation=S)
+    rng = np.random.default_rng(3)
+    q = pin.neutral(model)
+    q[7:] += rng.uniform(-0.2, 0.2, na)
+    v = rng.uniform(-0.3, 0.3, model.nv)
+    tau = rng.uniform(-20.0, 20.0, na)
+    for contacts in ((), feet):
+        state = robot.update(q, v, contacts)
+        qdd, lam = forward_dynamics(state, tau)
+        rhs = S @ tau + (state.Jc.T @ lam if state.nk else 0.0)
+        np.testing.assert_allclose(state.M @ qdd + state.h, rhs, atol=1e-8)
+        if state.nk:
+            np.testing.assert_allclose(state.Jc @ qdd, -state.contact_drift, atol=1e-8)
+
+
+def test_weights_may_be_any_real_sequence() -> None:
+    """W is converted to floats: exact fractions give the float answer.
+
+    Kills: np.asarray(W) without dtype=float in _weight_matrix (an object array)."""
+    state = DOUBLE[0]
+    G = nullspace_basis(state.Jc)
+    tau_a, tau_d = RNG.uniform(-30, 30, 3), RNG.uniform(-30, 30, 5)
+    exact = [Fraction(10), Fraction(1), Fraction(2), Fraction(1), Fraction(1, 2)]
+    np.testing.assert_allclose(
+        distribute(G, tau_a, exact, tau_d), distribute(G, tau_a, W_DIAG, tau_d), atol=1e-12
+    )

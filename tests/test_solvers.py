@@ -430,3 +430,247 @@ def test_a_control_step_leaves_no_reference_cycles(name: str) -> None:
     finally:
         if enabled:
             gc.enable()
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+# (docs/testing.md, "Mutation testing": each test names the mutants it kills)
+
+
+def test_solve_defaults_to_wqp_and_shares_per_name_and_options() -> None:
+    """Kills in wbc.solvers.solve: the default name, a shared key that ignores the name or
+    the options, a solver not kept or not reused, options dropped, and the arguments of
+    the unhashable-options path."""
+    import wbc.solvers as pkg
+
+    s = state_at("single", 3)
+    stack = SC.stacks["single"]
+    a = solve(stack, s)
+    assert a.solver == "wqp"
+    shared = pkg._SHARED[("wqp", ())]
+    assert solve(stack, s).solver == "wqp" and pkg._SHARED[("wqp", ())] is shared
+    assert solve(stack, s, solver="fl").solver == "fl"  # not the shared wqp
+    # options take part: a large regularization changes the answer
+    big = {"regularization": 1e-2}
+    b = solve(stack, s, **big)
+    np.testing.assert_allclose(b.tau, get_solver("wqp", **big).solve(stack, s).tau, atol=1e-9)
+    assert np.abs(b.tau - a.tau).max() > 1e-4
+    assert pkg._SHARED[("wqp", (("regularization", 1e-2),))] is not shared
+    # unhashable options: a solver of its own, with the options
+    c = solve(stack, s, regularization=[1e-2, 0.0, 0.0])
+    assert c.solver == "wqp"
+    np.testing.assert_allclose(c.tau, b.tau, atol=1e-9)
+
+
+class _NearlyTheCom(ComTask):
+    """The CoM rows tilted by 1e-12: rank deficient only to rounding (LU pivots ~1e-12,
+    none exactly 0, so LAPACK reports no singularity)."""
+
+    def residual(self, state):
+        e, J, bias = super().residual(state)
+        return e, J + 1e-12 * np.arange(J.size).reshape(J.shape), bias
+
+
+class _TenTimesTheCom(ComTask):
+    def residual(self, state):
+        e, J, bias = super().residual(state)
+        return 10.0 * e, 10.0 * J, 10.0 * bias
+
+
+def test_fl_pivot_test_is_relative_and_catches_rounding_singularity() -> None:
+    """Kills in fl: `info != 0 and ...` (only exact zero pivots rejected) and
+    rcond / max(pivots) instead of rcond * max(pivots); and the solver's name."""
+    import scipy.linalg as sla
+
+    s = state_at("single", 0)
+    near = Stack().add(ComTask("a", axes=(0, 2))).add(_NearlyTheCom("b", axes=(0, 2)))
+    near.add(OrientationTask("t", frame="hip"))
+    with pytest.raises(SingularStackError, match="singular"):
+        get_solver("fl").solve(near, s)
+    # a regular stack: its smallest pivot over its largest decides against rcond
+    stack = Stack().add(_TenTimesTheCom("com", axes=(0, 2))).add(OrientationTask("t", frame="hip"))
+    stack.add(PostureTask(joints=(2, 3)))
+    pivots = np.abs(np.diag(sla.lu(stack.compute(s).J)[2]))
+    ratio, big = pivots.min() / pivots.max(), pivots.max()
+    assert abs(np.log(big)) > 0.2  # max pivot far from 1: * and / differ
+    assert get_solver("fl", rcond=0.9 * ratio).solve(stack, s).solver == "fl"
+    with pytest.raises(SingularStackError):
+        get_solver("fl", rcond=1.1 * ratio).solve(stack, s)
+
+
+def test_solution_fields_name_status_and_summed_iterations() -> None:
+    """Kills: make_solution(None, ...) / a wrong status or iterations argument in every
+    solver, hqp's iteration count starting at 1 or not summed over its levels."""
+    s = state_at("single", 5)
+    com = ComTask("com", axes=(0, 2), kp=50.0, target=(0.1, 0.9))
+    trunk = OrientationTask("trunk", frame="hip", kp=30.0, target=1.7)
+    foot = FrameTask("foot", frame="swing_foot", axes=(0, 2), kp=80.0, target=(0.4, 0.3))
+    stack = Stack().add(com).add(trunk, level=1).add(foot, level=2)
+    for name in ("fl", "nullspace", "wqp", "hqp"):
+        st = stack if name != "fl" else SC.stacks["single"]
+        sol = get_solver(name).solve(st, s)
+        assert (sol.solver, sol.status) == (name, "solved")
+        assert isinstance(sol.iterations, int)
+    hqp = get_solver("hqp")
+    seen = []
+    solve_level = hqp.backend.solve
+
+    def counting(key, problem):
+        x, it = solve_level(key, problem)
+        seen.append(it)
+        return x, it
+
+    hqp.backend.solve = counting
+    sol = hqp.solve(stack, s)
+    assert len(seen) == 3 and min(seen) > 0 and sol.iterations == sum(seen)
+    assert get_solver("wqp").solve(stack, s).iterations > 0
+
+
+def test_hqp_without_tasks_is_the_regularized_problem() -> None:
+    """A stack without tasks: one regularization-only problem, as wqp's.
+
+    Kills: every mutant of hqp's `lev is None` branch (cost of no tasks)."""
+    # (a large regularization: with eps = 1e-10 on qdd alone, ProxQP's absolute dual
+    # tolerance accepts |qdd| up to ~10 as optimal for this cost)
+    s, reg = state_at("double", 6), {"regularization": 1e-2}
+    a, b = get_solver("hqp", **reg).solve(Stack(), s), get_solver("wqp", **reg).solve(Stack(), s)
+    close(a, b, atol=1e-6)
+    np.testing.assert_allclose(s.M @ a.qdd + s.h, a.tau + s.Jc.T @ a.x[10:], atol=1e-6)
+    # the least-norm qdd that the contacts allow
+    np.testing.assert_allclose(a.qdd, -np.linalg.pinv(s.Jc) @ s.contact_drift, atol=1e-6)
+
+
+def test_hqp_locks_the_torque_tasks_of_a_higher_level() -> None:
+    """A torque task on level 0 stays at its optimum while level 1 asks for more.
+
+    Kills in hqp._lock_rows: a wrong size, block or offset of the torque rows."""
+    s = state_at("single", 8)
+    com = ComTask("com", axes=(0, 2), kp=50.0, target=(0.1, 0.9))
+    torque = TorqueTask("torque", weights=W_TORQUE, target=(5.0, -3.0, 2.0, 1.0, -4.0))
+    foot = FrameTask("foot", frame="swing_foot", axes=(0, 2), kp=80.0, target=(0.4, 0.3))
+    top = Stack().add(com).add(torque)
+    both = Stack().add(com).add(torque).add(foot, level=1)
+    alone, sol = get_solver("hqp", **EXACT).solve(top, s), get_solver("hqp", **EXACT).solve(both, s)
+
+    def level0_cost(x):
+        return np.sum(x.residuals["com"] ** 2) + np.sum(
+            np.array(W_TORQUE) * x.residuals["torque"] ** 2
+        )
+
+    assert level0_cost(sol) == pytest.approx(level0_cost(alone), rel=1e-6, abs=1e-8)
+    np.testing.assert_allclose(sol.tau, alone.tau, atol=1e-5)  # the torque rows are locked
+    eq = foot.compute(s)
+    assert np.linalg.norm(eq.residual(sol.qdd)) < np.linalg.norm(eq.residual(alone.qdd))
+
+
+def test_nullspace_skips_an_empty_level() -> None:
+    """A level without acceleration rows (here, only a torque task) adds nothing and
+    stops nothing. Kills: `continue` -> `break` in NullspaceProjection._solve."""
+    s = state_at("single", 4)
+    com, trunk, foot = three_levels(False)[2].tasks
+    with_gap = Stack().add(com).add(TorqueTask("torque", weights=W_TORQUE), level=1)
+    with_gap.add(trunk, level=2).add(foot, level=3)
+    plain = Stack().add(com).add(trunk, level=1).add(foot, level=2)
+    np.testing.assert_allclose(
+        get_solver("nullspace").solve(with_gap, s).tau,
+        get_solver("nullspace").solve(plain, s).tau,
+        atol=1e-10,
+    )
+
+
+def test_wqp_weights_rows_by_their_stack_weights() -> None:
+    """Two CoM tasks that disagree, weights 1 and 9: the CoM acceleration is their
+    weighted mean. Kills in QpFormulation.cost: weights ignored (`... or True`) or
+    divided (J.T / w)."""
+    s = state_at("single", 2)
+    a = ComTask("a", axes=(0, 2), target_acc=(1.0, 2.0))
+    b = ComTask("b", axes=(0, 2), target_acc=(-3.0, 0.5))
+    stack = Stack().add(a, weight=1.0).add(b, weight=9.0)
+    for name in ("wqp", "hqp"):
+        sol = get_solver(name, **EXACT).solve(stack, s)
+        acc = s.J_com[[0, 2]] @ sol.qdd + s.com_drift[[0, 2]]
+        np.testing.assert_allclose(
+            acc, (np.array([1.0, 2.0]) + 9 * np.array([-3.0, 0.5])) / 10, atol=1e-6
+        )
+
+
+def test_wqp_distribution_follows_the_torque_target() -> None:
+    """In double support, a torque task with a target tau_d and a tiny weight: the
+    distribution term (W, tau_d) picks the contact forces, so wqp gives fl's eq. (27)
+    torque. Kills: distribution_cost(state, W, None) in QpFormulation.cost (tau_d = 0)."""
+    s = state_at("double", 9)
+    tau_d = (20.0, -10.0, 5.0, 0.0, 8.0)
+    stack = double_stack(torque=False)
+    stack.add(TorqueTask("torque", weights=W_TORQUE, target=tau_d), level=2, weight=1e-9)
+    fl = get_solver("fl").solve(stack, s)
+    wqp = get_solver("wqp", **EXACT).solve(stack, s)
+    np.testing.assert_allclose(wqp.tau, fl.tau, atol=1e-3)
+    zero = double_stack(torque=False)
+    zero.add(TorqueTask("torque", weights=W_TORQUE), level=2, weight=1e-9)
+    assert np.abs(get_solver("fl").solve(zero, s).tau - fl.tau).max() > 1.0  # tau_d matters
+
+
+def test_wqp_rebuilds_its_torque_block_when_the_torque_task_changes() -> None:
+    """One solver, two stacks whose torque tasks differ: each answer is a fresh solver's.
+    Kills the cache test of QpFormulation.cost (`... and ...`, `c[0] is W`)."""
+    s = state_at("double", 12)
+    stacks = []
+    for w in ((10.0, 1.0, 1.0, 1.0, 1.0), (1.0, 1.0, 1.0, 1.0, 10.0)):
+        st = double_stack(torque=False)
+        st.add(TorqueTask("torque", weights=w), level=2, weight=1e-2)
+        stacks.append(st)
+    shared = get_solver("wqp", **EXACT)
+    for st in (*stacks, stacks[0]):
+        close(shared.solve(st, s), get_solver("wqp", **EXACT).solve(st, s), atol=1e-7)
+    assert np.abs(shared.solve(stacks[0], s).tau - shared.solve(stacks[1], s).tau).max() > 1e-3
+
+
+def test_one_qp_solver_on_two_robots_with_different_actuation() -> None:
+    """Same sizes, different S: the -S block of the dynamics follows the robot.
+    Kills: the template cache keyed without id(S) (QpFormulation._template)."""
+    import pinocchio as pin
+
+    from wbc.model import Contact, RobotModel
+
+    model = pin.buildSampleModelHumanoid()
+    na = model.nv - 6
+    feet = ("rleg_effector_body", "lleg_effector_body")
+    q = pin.neutral(model)
+    S1 = np.vstack((np.zeros((6, na)), np.eye(na)))
+    S2 = np.vstack((np.zeros((6, na)), np.eye(na)[::-1]))  # the joints in reverse
+    solver = get_solver("wqp")
+    for S in (S1, S2):
+        robot = RobotModel(model, frames=feet, contacts=[Contact(f) for f in feet], actuation=S)
+        state = robot.update(q, np.zeros(model.nv), feet)
+        stack = Stack().add(ComTask(kp=10.0, target=state.com + 0.01))
+        stack.add(TorqueTask(weights=1.0, na=na), level=1, weight=1e-6)
+        sol = solver.solve(stack, state)
+        lam = sol.x[state.nv + na :]
+        np.testing.assert_allclose(
+            state.M @ sol.qdd + state.h, S @ sol.tau + state.Jc.T @ lam, atol=1e-6
+        )
+
+
+def test_qpsolvers_backend_keeps_a_guess_per_structure_and_rejects_infeasible() -> None:
+    """Kills in QpsolversBackend.solve: one warm-start guess for every structure (a guess
+    of the wrong size: ProxQP refuses it) and `not found and x is None` (OSQP returns an
+    x with found=False)."""
+    solver = get_solver("wqp", backend="qpsolvers:proxqp")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for phase in ("single", "double", "single", "double"):
+            sol = solver.solve(SC.stacks[phase], state_at(phase, 1))
+            assert sol.x.shape == (10 + (2 if phase == "double" else 0),)
+        stack, s = constrained(
+            "single", TorqueLimit(1.0), NormalForce(5000.0, contacts="stance_foot")
+        )
+        with pytest.raises(NoSolutionFound, match="osqp"):
+            get_solver("wqp", backend="osqp").solve(stack, s)
+
+
+def test_hqp_passes_positional_arguments_to_the_formulation() -> None:
+    """Kills: HierarchicalQP dropping *args (the regularization given by position)."""
+    from wbc.solvers.hqp import HierarchicalQP
+
+    np.testing.assert_array_equal(
+        HierarchicalQP("proxqp", (1e-3, 0.0, 0.0)).formulation.eps, [1e-3, 0.0, 0.0]
+    )

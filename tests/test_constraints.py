@@ -162,3 +162,56 @@ def test_names_reprs_and_rows_without_constraints() -> None:
     assert repr(get_solver("fl")) == "FeedbackLinearization()"
     A, lo, hi = stack_rows([], state)
     assert A.shape == (0, state.nx) and lo.shape == hi.shape == (0,)
+
+
+def test_bounds_and_defaults_of_the_limit_constraints() -> None:
+    """Kills in TorqueLimit, NormalForce and _bounds: the default bound (inf) replaced,
+    lower == upper refused (`>=`), NaN / empty / 2-D / text bounds accepted or escaping
+    untyped (`and` for `or`, np.any(None), np.asarray without dtype=float, a = None), the
+    names and the contacts dropped, and the default min_force."""
+    state = SC.robot.update(*SC.states["double"][0])
+    A, lo, hi = TorqueLimit().rows(state)  # no limits: rows that hold for any torque
+    assert np.all(np.isinf(lo)) and np.all(np.isinf(hi)) and A.shape[0] == 5
+    fixed = TorqueLimit(upper=2.0, lower=2.0)  # lower == upper: a fixed torque
+    assert fixed.rows(state)[1].tolist() == [2.0] * 5
+    for bad in (float("nan"), [], [[1.0, 2.0]], "5", [1.0, "x"]):
+        with pytest.raises(InvalidParameterError, match="upper must be"):
+            TorqueLimit(upper=bad)
+    assert TorqueLimit(1.0, name="lim").name == "lim"
+    assert NormalForce().min_force == 0.0
+    only = NormalForce(3.0, contacts="swing_foot", name="n")
+    assert (only.name, only.contacts) == ("n", ("swing_foot",))
+    assert only.rows(state)[0].shape[0] == 1  # the swing foot only, not the base
+
+
+def test_custom_constraint_rows_pass_through_the_cached_plan() -> None:
+    """A constraint with `rows` only (no `affine`) is evaluated every tick, beside the
+    cached ones, in the QP too. Kills the generic path of _Plan (blocks None / the
+    `is None` test / appending None / `break` / _concat of the generic rows)."""
+    from wbc.constraints import Constraint
+    from wbc.solvers import get_solver
+
+    class FirstTorqueBelow(Constraint):
+        type_name = "first_torque_below"
+
+        def __init__(self, limit: float) -> None:
+            super().__init__()
+            self.limit = limit
+
+        def rows(self, state):
+            A = np.zeros((1, state.nx))
+            A[0, state.nv] = 1.0
+            return A, np.array([-np.inf]), np.array([self.limit])
+
+    state = SC.robot.update(*SC.states["double"][5])
+    custom, limit = FirstTorqueBelow(-40.0), TorqueLimit(300.0)
+    for order in ([custom, limit], [limit, custom]):
+        rows = ConstraintRows()(order, state)
+        plain = stack_rows(order, state)
+        x = random_x(state)
+        assert rows[0].shape == plain[0].shape == (6, state.nx)
+        assert violation(rows, x) == pytest.approx(violation(plain, x))
+    stack = biped_scenario(constraints=False).stacks["double"]
+    stack.constrain(custom)
+    sol = get_solver("wqp").solve(stack, state)
+    assert sol.tau[0] <= -40.0 + 1e-6

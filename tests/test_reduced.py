@@ -185,3 +185,27 @@ def test_weights_may_be_any_real_sequence() -> None:
     np.testing.assert_allclose(
         distribute(G, tau_a, exact, tau_d), distribute(G, tau_a, W_DIAG, tau_d), atol=1e-12
     )
+
+
+def test_contact_dynamics_shapes_and_single_support_forces() -> None:
+    """ContactDynamics has the documented shapes with and without contacts; the force of
+    a distribution without contacts is empty. Kills: MinvJcT / Lc of wrong shape or None
+    in _contact_dynamics, np.zeros(1) returned by distribute_torques in single support."""
+    single = SC.robot.update(*SC.states["single"][0])
+    for state in (single, DOUBLE[0]):
+        cd = contact_dynamics(state)
+        k = state.nk
+        assert cd.MinvJcT.shape == (5, k) and cd.Lc.shape == (k, k)
+        np.testing.assert_allclose(cd.MinvJcT, state.Minv @ state.Jc.T, atol=1e-12)
+        if k:
+            np.testing.assert_allclose(
+                cd.Lc, np.linalg.inv(state.Jc @ state.Minv @ state.Jc.T), rtol=1e-9
+            )
+    assert distribute_torques(single, np.ones(5))[1].shape == (0,)
+
+
+def test_nullspace_basis_of_a_square_full_rank_jacobian_is_empty() -> None:
+    """Kills: k >= nv refused in nullspace_basis (a square Jc has a 0-column basis)."""
+    assert nullspace_basis(np.eye(3)).shape == (3, 0)
+    with pytest.raises(SingularStackError):
+        nullspace_basis(np.ones((4, 3)))

@@ -674,3 +674,88 @@ def test_hqp_passes_positional_arguments_to_the_formulation() -> None:
     np.testing.assert_array_equal(
         HierarchicalQP("proxqp", (1e-3, 0.0, 0.0)).formulation.eps, [1e-3, 0.0, 0.0]
     )
+
+
+def test_proxqp_backend_settings_and_limits() -> None:
+    """Kills in ProxqpBackend.__init__: the probe of valid settings (None / dir(None) /
+    names with or without "_"), setattr with its arguments changed, the type named in
+    the message (getattr(None, key) ...), and the bounds of max_iter, max_iter_in."""
+    from wbc.solvers.wqp import make_backend
+
+    assert ProxqpBackend(verbose=False).settings["verbose"] is False
+    with pytest.raises(UnknownNameError) as err:
+        ProxqpBackend(no_such_setting=1)
+    assert "eps_abs" in err.value.available
+    assert not any(a.startswith("_") for a in err.value.available)
+    with pytest.raises(InvalidParameterError, match="verbose must be a bool"):
+        ProxqpBackend(verbose="loud")
+    for key in ("max_iter", "max_iter_in"):
+        assert ProxqpBackend(**{key: 1}).settings[key] == 1
+        assert ProxqpBackend(**{key: 10**7}).settings[key] == 10**7
+        for bad in (0, 10**7 + 1):
+            with pytest.raises(InvalidParameterError, match=key):
+                ProxqpBackend(**{key: bad})
+    assert make_backend().name == "proxqp"
+
+
+def test_proxqp_iterations_are_summed_over_the_cold_retries() -> None:
+    """The hqp level that ProxQP first reports infeasible is solved again in its
+    closest-feasible mode: the iterations of both attempts count. Kills: iterations
+    starting at 1, or `=` / `-=` for `+=` in ProxqpBackend.solve."""
+    d = np.load(Path(__file__).parent / "data" / "qp_hqp_level_reported_infeasible.npz")
+    p = QpProblem(*(d[k] for k in ("H", "g", "A", "b", "C", "l", "u")))
+    backend = ProxqpBackend(warm_start=False)
+    dims = (p.H.shape[0], p.A.shape[0], p.C.shape[0])
+    expected = 0
+    for closest in (False, True):
+        qp = backend._new(p, dims, closest)
+        qp.solve()
+        expected += int(qp.results.info.iter)
+        if backend._accepted(qp.results.info):
+            break
+    _, iterations = backend.solve("fixture", p)
+    assert iterations == expected and iterations > 0
+
+
+def test_distribution_cost_is_the_normalized_projector_term() -> None:
+    """Hd = rho n / tr(W) W Jc^T (Jc W Jc^T)^-1 Jc W and g = -Hd tau_d, for a diagonal
+    and a dense W alike (W normalized to mean diagonal 1); a W that leaves Jc W Jc^T
+    singular falls back to W = I. Kills the scale and sign mutants of
+    QpFormulation.distribution_cost and X = "" on the singular fallback."""
+    from wbc.solvers.wqp import QpFormulation
+
+    s = state_at("double", 14)
+    f, rho = QpFormulation(distribution=3e-3), 3e-3
+    Jc = s.Jc
+    w = np.array([4.0, 1.0, 2.0, 1.0, 0.5])
+    tau_d = np.array([3.0, -1.0, 2.0, 0.5, -2.0])
+    for W in (w, np.diag(w)):
+        Wm = np.diag(w)
+        Hd, gd = f.distribution_cost(s, W, Wm @ tau_d)
+        ref = rho * 5 / w.sum() * Wm @ Jc.T @ np.linalg.solve(Jc @ Wm @ Jc.T, Jc @ Wm)
+        np.testing.assert_allclose(Hd, ref, atol=1e-12)
+        np.testing.assert_allclose(gd, -ref @ tau_d, atol=1e-10)
+    # W = diag(1, 0, 0, 0, 0): Jc W Jc^T has rank 1, so W = I and tau_d = 0
+    Hd, gd = f.distribution_cost(s, np.array([1.0, 0, 0, 0, 0]), np.array([1.0, 0, 0, 0, 0]))
+    H0, g0 = f.distribution_cost(s, None, None)
+    np.testing.assert_allclose(Hd, H0)
+    np.testing.assert_allclose(gd, g0)
+    np.testing.assert_allclose(H0, rho * Jc.T @ np.linalg.solve(Jc @ Jc.T, Jc), atol=1e-12)
+
+
+def test_regularization_validation_and_default_distribution() -> None:
+    """Kills in _regularization: the fallback of an unconvertible value (None, np.full
+    with its arguments changed), `and` for `or` (inf or a wrong length accepted), a
+    negative value accepted (np.any(None)), exact fractions not converted; and the
+    default rho 1e-4 of the distribution term; and Solver.solve's solve_time."""
+    from fractions import Fraction
+
+    from wbc.solvers.wqp import QpFormulation
+
+    for bad in ("abc", (np.inf, 0.0, 0.0), (1e-10, 0.0), -1.0, (1e-10, -1.0, 0.0)):
+        with pytest.raises(InvalidParameterError, match="regularization"):
+            QpFormulation(regularization=bad)
+    np.testing.assert_array_equal(QpFormulation(Fraction(1, 1000)).eps, [1e-3, 0.0, 0.0])
+    assert QpFormulation().distribution == 1e-4
+    sol = get_solver("wqp").solve(SC.stacks["single"], state_at("single", 1))
+    assert 0.0 < sol.solve_time < 5.0

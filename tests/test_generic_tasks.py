@@ -125,3 +125,48 @@ def test_orientation_general_normal_matches_the_axis_slice() -> None:
     b = OrientationTask("b", frame="hip", target=1.0, normal=(1e-7, -1.0, 0.0)).residual(s)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_allclose(x, y, atol=1e-6)
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+# (docs/testing.md, "Mutation testing": each test names the mutants it kills)
+
+
+def test_posture_defaults_targets_and_joint_checks() -> None:
+    """Kills in PostureTask: the default name and zero gains, target_vel / target_acc /
+    weights not passed on, the out-of-range tests (`and`, `>`), and a Jacobian kept
+    for a robot with another nv (`J.shape[1] == nv`)."""
+    import pinocchio as pin
+
+    state = ROBOT.update(biped.STANDING, np.zeros(5))
+    plain = PostureTask(nv=5)
+    assert plain.name == "posture"
+    eq = PostureTask(nv=5, target=np.ones(5)).compute(state)
+    np.testing.assert_array_equal(eq.acc_ref, 0.0)  # zero gains by default
+    np.testing.assert_array_equal(eq.force_ref, 0.0)
+    moving = PostureTask(
+        joints=(1, 3),
+        target_vel=(1.0, 2.0),
+        target_acc=(0.5, -0.5),
+        weights=(2.0, 3.0),
+        kd=4.0,
+        force_kd=10.0,
+    )
+    eq = moving.compute(ROBOT.update(biped.STANDING, np.zeros(5)))
+    np.testing.assert_allclose(eq.acc_ref, [0.5 + 4.0, -0.5 + 8.0])
+    np.testing.assert_allclose(eq.force_ref, [0.5 + 10.0, -0.5 + 20.0])  # m_eff = 1
+    np.testing.assert_array_equal(moving.weights, [2.0, 3.0])
+    for bad in ({"joints": (7,)}, {"joints": (5,)}, {"joints": (1,), "q_indices": (5,)}):
+        with pytest.raises(InvalidParameterError, match="out of range"):
+            PostureTask(**bad).compute(state)
+    arm = RobotModel(pin.buildSampleModelManipulator())
+    task = PostureTask(joints=(0, 1), target=(0.0, 0.0))
+    assert task.compute(state).J.shape == (2, 5)
+    other = arm.update(pin.neutral(arm.model), np.zeros(arm.model.nv))
+    assert task.compute(other).J.shape == (2, arm.model.nv)
+
+
+def test_frame_task_force_feedforward_uses_unit_mass() -> None:
+    """Kills: _TrackingTask.feedforward_mass returning another value than 1."""
+    state = ROBOT.update(biped.STANDING, np.zeros(5))
+    task = FrameTask("foot", frame="swing_foot", axes=(0, 2), target_acc=(2.0, -1.0))
+    np.testing.assert_allclose(task.compute(state).force_ref, [2.0, -1.0])

@@ -95,3 +95,19 @@ def test_invalid_parameters_raise_naming_the_value():
         SingularityAvoidanceTask(knee_side=2)
     with pytest.raises(InvalidParameterError, match="force_kp"):
         SingularityAvoidanceTask(force_kp=float("nan"))
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_changing_knee_side_recomputes_at_the_same_state():
+    """The per-State cache is keyed by knee_side too. Kills: `last[1] != knee_side` in
+    SingularityAvoidanceTask.manipulability (a stale value after a change)."""
+    task = SingularityAvoidanceTask(**STANCE)
+    q = biped.STANDING.copy()
+    q[1] = -0.3  # the knee bent the wrong way: a x b < 0
+    state = ROBOT.update(q, np.zeros(5))
+    m_abs = task.manipulability(state)[0]
+    task.knee_side = 1
+    m_signed = task.manipulability(state)[0]
+    assert m_abs == pytest.approx(-m_signed) and m_abs > 0

@@ -168,3 +168,16 @@ def test_unknown_projection_raises():
         SwingFootTask(gravity_projection="literal")
     with pytest.raises(InvalidParameterError, match="subtree"):
         TrunkOrientationTask(gravity_projection="subtree", subtree_joints=())
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_cross2_is_the_planar_cross_product():
+    """Kills the 7 mutants of slip_com.cross2 (a public helper that nothing uses)."""
+    from wbc.tasks.slip_com import cross2
+
+    a, b = np.array([2.0, 3.0]), np.array([5.0, 7.0])
+    assert cross2(a, b) == pytest.approx(2.0 * 7.0 - 3.0 * 5.0)
+    cols = cross2(np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]))
+    np.testing.assert_allclose(cols, [1.0, -1.0])

@@ -184,3 +184,17 @@ def test_degenerate_swing_raises():
     task = SwingFootTask(beta_td=1.2)
     with pytest.raises(InvalidParameterError, match=r"beta_start.*1\.2"):
         task.plan(P0, 1.2)
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_beta_is_measured_from_the_stance_frame_wherever_it_is():
+    """beta uses x_G - x_S also when S is not at the origin (here the swing foot stands
+    in for S). Kills: x_G + x_S in SwingFootTask.beta."""
+    state = ROBOT.update(WALKING, np.zeros(5))
+    task = SwingFootTask(stance_frame="swing_foot")
+    s = state.frame("swing_foot").pos
+    assert np.abs(s[[0, 2]]).max() > 0.05
+    d = state.com[[0, 2]] - s[[0, 2]]
+    assert task.beta(state) == pytest.approx(math.atan2(d[1], d[0]), abs=1e-12)

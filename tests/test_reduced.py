@@ -191,8 +191,10 @@ def test_contact_dynamics_shapes_and_single_support_forces() -> None:
     """ContactDynamics has the documented shapes with and without contacts; the force of
     a distribution without contacts is empty. Kills: MinvJcT / Lc of wrong shape or None
     in _contact_dynamics, np.zeros(1) returned by distribute_torques in single support."""
+    # fresh States: contact_dynamics is memoized per State
     single = SC.robot.update(*SC.states["single"][0])
-    for state in (single, DOUBLE[0]):
+    double = SC.robot.update(*SC.states["double"][0])
+    for state in (single, double):
         cd = contact_dynamics(state)
         k = state.nk
         assert cd.MinvJcT.shape == (5, k) and cd.Lc.shape == (k, k)

@@ -560,6 +560,13 @@ def test_hqp_locks_the_torque_tasks_of_a_higher_level() -> None:
     np.testing.assert_allclose(sol.tau, alone.tau, atol=1e-5)  # the torque rows are locked
     eq = foot.compute(s)
     assert np.linalg.norm(eq.residual(sol.qdd)) < np.linalg.norm(eq.residual(alone.qdd))
+    # two torque tasks on the top level: each has its own block of lock rows
+    low = TorqueTask("low", weights=1.0, na=5, target=(-5.0, 3.0, 0.0, 2.0, 1.0))
+    top2 = Stack().add(com).add(torque).add(low)
+    both2 = Stack().add(com).add(torque).add(low).add(foot, level=1)
+    alone2 = get_solver("hqp", **EXACT).solve(top2, s)
+    sol2 = get_solver("hqp", **EXACT).solve(both2, s)
+    np.testing.assert_allclose(sol2.tau, alone2.tau, atol=1e-5)
 
 
 def test_nullspace_skips_an_empty_level() -> None:
@@ -759,3 +766,28 @@ def test_regularization_validation_and_default_distribution() -> None:
     assert QpFormulation().distribution == 1e-4
     sol = get_solver("wqp").solve(SC.stacks["single"], state_at("single", 1))
     assert 0.0 < sol.solve_time < 5.0
+
+
+def test_qp_cost_torque_block_with_a_torque_regularization() -> None:
+    """H's torque block is W + eps_tau I + the distribution term, for a diagonal W (one
+    torque task), a dense W (two) and no torque task. Kills in QpFormulation.cost:
+    W - Ht, np.diag of a dense W (`... or True`), and `=` for `+=` of the distribution
+    term without torque tasks."""
+    from wbc.solvers.base import torque_quadratic
+    from wbc.solvers.wqp import QpFormulation
+
+    s = state_at("double", 10)
+    eps_tau = 0.3
+    f = QpFormulation(regularization=(1e-10, eps_tau, 0.0))
+    a = TorqueTask("a", weights=W_TORQUE).compute(s)
+    b = TorqueTask("b", weights=2.0, na=5, target=np.ones(5)).compute(s)
+    dense = np.diag(W_TORQUE) + 2.0 * np.eye(5)
+    cases = [
+        ([(a, 1.0, np.array(W_TORQUE))], np.diag(W_TORQUE)),
+        ([(a, 1.0, np.array(W_TORQUE)), (b, 1.0, np.full(5, 2.0))], dense),
+        ([], np.zeros((5, 5))),
+    ]
+    for torque, W in cases:
+        H, _ = f.cost(s, np.zeros((0, 5)), np.zeros(0), 1.0, torque)
+        Hd, _ = f.distribution_cost(s, *torque_quadratic(torque, 5))
+        np.testing.assert_allclose(H[5:10, 5:10], W + eps_tau * np.eye(5) + Hd, atol=1e-9)

@@ -65,3 +65,21 @@ def test_com_task_adds_the_offset_of_the_robot_com_state():
 def test_invalid_parameters_raise_naming_the_value(kwargs, match):
     with pytest.raises(InvalidParameterError, match=match):
         EnergyController(**kwargs)
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_offset_uses_the_controllers_v_min():
+    """Kills: EnergyController.offset dropping v_min (the default V_MIN instead)."""
+    from wbc.sim.slip import energy_gravity_offset
+
+    ctrl = EnergyController(k_E=5.0, E_d=900.0, v_min=0.8)
+    x, v = np.array([0.1, 0.95]), np.array([0.3, 0.05])  # slower than v_min
+    feet = [np.zeros(2)]
+    e = ctrl.energy(SLIP, x, v, feet)
+    np.testing.assert_allclose(
+        ctrl.offset(SLIP, x, v, feet), energy_gravity_offset(SLIP, v, e, 900.0, 5.0, 0.8)
+    )
+    default = EnergyController(k_E=5.0, E_d=900.0)
+    assert np.abs(ctrl.offset(SLIP, x, v, feet) - default.offset(SLIP, x, v, feet)).max() > 1e-3

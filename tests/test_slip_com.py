@@ -181,3 +181,30 @@ def test_cross2_is_the_planar_cross_product():
     assert cross2(a, b) == pytest.approx(2.0 * 7.0 - 3.0 * 5.0)
     cols = cross2(np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]))
     np.testing.assert_allclose(cols, [1.0, -1.0])
+
+
+def test_gravity_projection_none_and_per_plane_memo():
+    """Kills in gravity_projection: the "none" branch (its name, np.zeros of the wrong
+    size) and the memo of the off-plane gravity keyed without the plane."""
+    q, v = random_qv()
+    state = ROBOT.update(q, v)
+    J = state.frame("swing_foot").J[[0, 2]]
+    np.testing.assert_array_equal(gravity_projection(state, J, "none"), np.zeros(2))
+    np.testing.assert_allclose(gravity_projection(state, J, "nullspace"), 0.0, atol=1e-9)
+    only_x = gravity_projection(state, J, "nullspace", plane=(0,))  # same State, other rows
+    fresh = gravity_projection(ROBOT.update(q, v), J, "nullspace", plane=(0,))
+    np.testing.assert_allclose(only_x, fresh)
+    assert np.abs(fresh).max() > 1e-3
+
+
+def test_slip_com_task_name_params_and_plane():
+    """Kills in SlipComTask: the default name, given SlipParams ignored (`... and False`),
+    and residual using the default plane."""
+    q, v = random_qv()
+    state = ROBOT.update(q, v)
+    assert SlipComTask().name == "slip_com"
+    params = SlipParams(k=12345.0)
+    assert SlipComTask(slip=params).slip is params
+    x, J, _ = SlipComTask(plane=(2, 0)).residual(state)
+    np.testing.assert_allclose(x, state.com[[2, 0]])
+    np.testing.assert_allclose(J, state.J_com[[2, 0]])

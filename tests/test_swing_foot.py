@@ -198,3 +198,35 @@ def test_beta_is_measured_from_the_stance_frame_wherever_it_is():
     assert np.abs(s[[0, 2]]).max() > 0.05
     d = state.com[[0, 2]] - s[[0, 2]]
     assert task.beta(state) == pytest.approx(math.atan2(d[1], d[0]), abs=1e-12)
+
+
+def test_jacobian_and_drift_with_a_moving_stance_frame():
+    """The stance point's own motion enters xi (J_d = J_G - J_S, its drift): checked by
+    finite differences with the hip as stance frame. Kills: J_G + J_S, x_G + x_S and
+    b_G + b_S in SwingFootTask.residual."""
+    for _ in range(3):
+        q, v = random_qv()
+        task = SwingFootTask(stance_frame="hip")
+        beta = task.beta(ROBOT.update(q, v))
+        task.plan(P0, beta + 0.4, beta_td=beta - 0.3)
+        err_J, err_bias = fd_errors(task, q, v)
+        assert err_J < 1e-7 and err_bias < 1e-6
+
+
+def test_start_swing_passes_beta_td_and_the_plane_and_subtree_gravity():
+    """Kills: start_swing dropping beta_td or using the default plane for the CoM, and
+    SwingFootTask.feedforward dropping subtree_joints (the "subtree" projection)."""
+    q, v = random_qv()
+    state = ROBOT.update(q, v)
+    task = SwingFootTask()
+    task.start_swing(state, beta_td=1.1)
+    assert task.beta_td == 1.1
+    flipped = SwingFootTask(plane=(2, 0))  # the axes in the other order
+    flipped.start_swing(state, beta_td=task.beta(state) - 0.5)
+    np.testing.assert_allclose(flipped.residual(state)[0], 0.0, atol=1e-12)
+    sub = SwingFootTask(gravity_projection="subtree", subtree_joints=(2, 3))
+    sub.start_swing(state)
+    J = sub.residual(state)[1]
+    np.testing.assert_allclose(
+        sub.feedforward(state)[1], gravity_projection(state, J, "subtree", subtree=(2, 3))
+    )

@@ -124,3 +124,12 @@ def test_invalid_parameters_raise():
     task = TorqueDistributionTask(weights=(1.0, 1.0, 1.0))
     with pytest.raises(ShapeError, match="3 entries"):
         task.compute(ROBOT.update(biped.STANDING, np.zeros(5)))
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_names_of_the_distribution_task():
+    """Kills: TorqueDistributionTask's default name and the name not passed on."""
+    assert TorqueDistributionTask().name == "torque_distribution"
+    assert TorqueDistributionTask("td").name == "td"

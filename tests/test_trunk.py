@@ -77,3 +77,17 @@ def test_invalid_parameters_raise_naming_the_value():
         TrunkOrientationTask(kd=-3.0)
     with pytest.raises(InvalidParameterError, match="plane"):
         TrunkOrientationTask(plane=(0, 3))
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_subtree_gravity_uses_the_given_joints():
+    """Kills: TrunkOrientationTask.feedforward dropping subtree_joints."""
+    q, v = random_qv()
+    state = ROBOT.update(q, v)
+    task = TrunkOrientationTask(gravity_projection="subtree", subtree_joints=(3, 4))
+    J = task.residual(state)[1]
+    np.testing.assert_allclose(
+        task.feedforward(state)[1], gravity_projection(state, J, "subtree", subtree=(3, 4))
+    )

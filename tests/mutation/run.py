@@ -208,6 +208,40 @@ def write_diffs(groups: list[str]) -> Path:
     return target
 
 
+def check(mutants: list[str], groups: list[str], tests: list[str] | None) -> int:
+    """Apply each mutant to the mirror's source (`mutmut apply`) and run the tests in a
+    fresh interpreter: for mutants mutmut cannot test itself ("no tests": code that runs
+    at import, such as decorators and descriptors' __set_name__)."""
+    common, specs = load_config()
+    survived = 0
+    for name in mutants:
+        group = group_of(name, groups)
+        mirror = build_mirror(group, common, specs[group])
+        module = name.split(".x")[0]  # wbc.solvers.base.x__per_equations__mutmut_3
+        source = mirror / Path(*module.split(".")).with_suffix(".py")
+        original, stat = source.read_bytes(), source.stat()
+        try:
+            subprocess.run([sys.executable, "-m", "mutmut", "apply", name], cwd=mirror, check=True)
+            cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider"]
+            env = dict(os.environ, PYTHONPATH=str(mirror))
+            run = subprocess.run(
+                [*cmd, *(tests or specs[group]["tests"])], cwd=mirror, env=env, capture_output=True
+            )
+        finally:
+            source.write_bytes(original)
+            os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns))  # mutmut compares mtimes
+        verdict = (
+            "killed"
+            if run.returncode == 1
+            else "survived"
+            if run.returncode == 0
+            else (f"error {run.returncode}")
+        )
+        survived += verdict == "survived"
+        print(f"{name}: {verdict}", flush=True)
+    return 1 if survived else 0
+
+
 def group_of(mutant: str, groups: list[str]) -> str:
     for group in groups:
         if any(mutant in verdicts for verdicts in results(group).values()):
@@ -241,6 +275,13 @@ def main() -> int:
         "forked workers inherit already filled",
     )
     ap.add_argument(
+        "--check",
+        action="store_true",
+        help="apply each named mutant to the mirror's source and run the tests in a fresh "
+        "interpreter (for mutants mutmut marks 'no tests')",
+    )
+    ap.add_argument("--tests", nargs="+", help="with --check: the test files to run")
+    ap.add_argument(
         "--diffs", action="store_true", help="write the survivors' diffs to survivors.diff"
     )
     args = ap.parse_args()
@@ -251,6 +292,8 @@ def main() -> int:
         if args.diffs:
             print(f"diffs: {write_diffs(groups)}")
         return 0
+    if args.check:
+        return check(args.mutants, groups, args.tests)
     if args.show:
         group = group_of(args.show, groups)
         mirror = build_mirror(group, common, specs[group])

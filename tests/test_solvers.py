@@ -771,8 +771,8 @@ def test_regularization_validation_and_default_distribution() -> None:
 def test_qp_cost_torque_block_with_a_torque_regularization() -> None:
     """H's torque block is W + eps_tau I + the distribution term, for a diagonal W (one
     torque task), a dense W (two) and no torque task. Kills in QpFormulation.cost:
-    W - Ht, np.diag of a dense W (`... or True`), and `=` for `+=` of the distribution
-    term without torque tasks."""
+    W - Ht, np.diag of a dense W (`... or True`), the signs and parts of the distribution
+    term added to H and g, and `=` for `+=` of that term without torque tasks."""
     from wbc.solvers.base import torque_quadratic
     from wbc.solvers.wqp import QpFormulation
 
@@ -788,6 +788,30 @@ def test_qp_cost_torque_block_with_a_torque_regularization() -> None:
         ([], np.zeros((5, 5))),
     ]
     for torque, W in cases:
-        H, _ = f.cost(s, np.zeros((0, 5)), np.zeros(0), 1.0, torque)
-        Hd, _ = f.distribution_cost(s, *torque_quadratic(torque, 5))
+        H, g = f.cost(s, np.zeros((0, 5)), np.zeros(0), 1.0, torque)
+        Wq, Wt = torque_quadratic(torque, 5)
+        Hd, gd = f.distribution_cost(s, Wq, Wt)
         np.testing.assert_allclose(H[5:10, 5:10], W + eps_tau * np.eye(5) + Hd, atol=1e-9)
+        np.testing.assert_allclose(g[5:10], gd - (0.0 if Wt is None else Wt), atol=1e-9)
+
+
+def test_torque_terms_follow_a_changed_torque_target() -> None:
+    """A TorqueTask's equation is rebuilt when its target changes (its weights array is
+    the same object): the cached W, tau_d must follow, and so must they when only the
+    weights change. Kills in _per_equations: a key without id(eq) or without id(rw)."""
+    s = state_at("double", 9)
+    tau_d = (20.0, -10.0, 5.0, 0.0, 8.0)
+    task = TorqueTask("torque", weights=W_TORQUE, target=np.zeros(5))
+    stack = double_stack(torque=False).add(task, level=2)
+    before = get_solver("fl").solve(stack, s).tau
+    task.target = tau_d
+    after = get_solver("fl").solve(stack, s).tau
+    fresh = double_stack(torque=False).add(TorqueTask("t", weights=W_TORQUE, target=tau_d), 2)
+    np.testing.assert_allclose(after, get_solver("fl").solve(fresh, s).tau, atol=1e-9)
+    assert np.abs(after - before).max() > 1.0
+    # new weights, same equation: the row weights' identity is in the key too
+    task.weights = np.array([1.0, 1.0, 1.0, 1.0, 10.0])
+    reweighted = get_solver("fl").solve(stack, s).tau
+    task.weights = np.array(W_TORQUE)
+    assert np.abs(reweighted - after).max() > 1e-3
+    np.testing.assert_allclose(get_solver("fl").solve(stack, s).tau, after, atol=1e-9)

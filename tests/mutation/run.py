@@ -47,6 +47,7 @@ ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 BUILD = ROOT / "build" / "mutation"
 CONFIG = HERE / "mutmut.toml"
+TRIAGE = HERE / "triage.toml"
 #: repository path -> mirror path; the mirror has the package's import layout
 LAYOUT = {
     "wbc": "wbc",
@@ -139,11 +140,31 @@ COLUMN_BY_EXIT_CODE = {
     2: "not run",
     34: "not run",
 }
-COLUMNS = ["mutants", "killed", "survived", "no tests", "timeout", "not run"]
+COLUMNS = ["mutants", "killed", "survived", "no tests", "timeout", "not run", "equivalent"]
 
 
-def results(group: str) -> dict[str, dict[str, str]]:
-    """{module: {mutant: column}} of a group's mirror (mutants/**/*.py.meta)."""
+def load_triage() -> tuple[dict[str, str], set[str]]:
+    """tests/mutation/triage.toml: {equivalent mutant: reason}, and the mutants that
+    `--check` killed (mutmut itself has no test for them)."""
+    if not TRIAGE.exists():
+        return {}, set()
+    data = tomllib.loads(TRIAGE.read_text())
+    equivalent = {m: g["reason"] for g in data.get("equivalent", []) for m in g["mutants"]}
+    checked = {m for g in data.get("checked", []) for m in g["mutants"]}
+    return equivalent, checked
+
+
+def results(group: str, before: bool = False) -> dict[str, dict[str, str]]:
+    """{module: {mutant: column}} of a group's mirror (mutants/**/*.py.meta).
+
+    mutmut forgets the verdicts of the mutants whose tests changed and re-runs only the
+    mutants it is given: a mutant it has not re-run keeps its verdict of the first full
+    pass (first-pass.json, written before a group is re-run). `before`: that pass only.
+    """
+    first = BUILD / group / "first-pass.json"
+    kept = json.loads(first.read_text()) if first.exists() else {}
+    if before:
+        return kept
     root = BUILD / group / "mutants"
     out: dict[str, dict[str, str]] = {}
     for meta in sorted(root.rglob("*.py.meta")) if root.exists() else []:
@@ -151,31 +172,60 @@ def results(group: str) -> dict[str, dict[str, str]]:
         if codes:
             module = ".".join(meta.relative_to(root).with_suffix("").with_suffix("").parts)
             out[module] = {k: COLUMN_BY_EXIT_CODE.get(v, "timeout") for k, v in codes.items()}
+            for k, v in out[module].items():
+                if v == "not run" and k in kept.get(module, {}):
+                    out[module][k] = kept[module][k]
     return out
 
 
+def save_first_pass(group: str) -> None:
+    """Keep a complete pass's verdicts (see `results`) before mutants are re-run."""
+    first = BUILD / group / "first-pass.json"
+    verdicts = results(group)
+    done = verdicts and all(v != "not run" for m in verdicts.values() for v in m.values())
+    if not first.exists() and done:
+        first.write_text(json.dumps(verdicts, indent=0, sort_keys=True))
+
+
 def score(c: Counter) -> str:
+    """killed (and timed out) / every mutant tested."""
     tested = c["killed"] + c["timeout"] + c["survived"] + c["no tests"]
     return f"{100 * (c['killed'] + c['timeout']) / tested:.1f} %" if tested else "-"
 
 
-def report(groups: list[str], out=sys.stdout) -> None:
-    """The per-module table (markdown) and build/mutation/survivors.txt."""
-    print(f"| module | {' | '.join(COLUMNS)} | score |", file=out)
-    print("|---" * (len(COLUMNS) + 2) + "|", file=out)
+def score_non_equivalent(c: Counter) -> str:
+    """killed / the mutants tested that are not equivalent (the triage's target)."""
+    tested = c["killed"] + c["timeout"] + c["survived"] + c["no tests"] - c["equivalent"]
+    return f"{100 * (c['killed'] + c['timeout']) / tested:.1f} %" if tested > 0 else "-"
+
+
+def report(groups: list[str], out=sys.stdout, before: bool = False) -> None:
+    """The per-module table (markdown) and build/mutation/survivors.txt. Mutants that
+    `--check` killed count as killed; "equivalent" counts the survivors that the triage
+    judged equivalent (they stay in the survived / no tests columns)."""
+    equivalent, checked = load_triage()
+    print(f"| module | {' | '.join(COLUMNS)} | score | non-equivalent killed |", file=out)
+    print("|---" * (len(COLUMNS) + 3) + "|", file=out)
     total, lines = Counter(), []
     for group in groups:
-        for module, verdicts in results(group).items():
+        for module, verdicts in results(group, before).items():
+            if not before:
+                verdicts = {k: "killed" if k in checked else v for k, v in verdicts.items()}
             c = Counter(verdicts.values())
             c["mutants"] = len(verdicts)
+            c["equivalent"] = sum(
+                v in ("survived", "no tests") and k in equivalent for k, v in verdicts.items()
+            )
             total.update(c)
-            print(f"| {module} | {' | '.join(str(c[k]) for k in COLUMNS)} | {score(c)} |", file=out)
+            cells = " | ".join(str(c[k]) for k in COLUMNS)
+            print(f"| {module} | {cells} | {score(c)} | {score_non_equivalent(c)} |", file=out)
             lines += [
-                f"{group}\t{name}\t{v}\n"
+                f"{group}\t{name}\t{v}\t{equivalent.get(name, '')}\n"
                 for name, v in sorted(verdicts.items())
                 if v in ("survived", "no tests")
             ]
-    print(f"| all | {' | '.join(str(total[k]) for k in COLUMNS)} | {score(total)} |", file=out)
+    cells = " | ".join(str(total[k]) for k in COLUMNS)
+    print(f"| all | {cells} | {score(total)} | {score_non_equivalent(total)} |", file=out)
     BUILD.mkdir(parents=True, exist_ok=True)
     (BUILD / "survivors.txt").write_text("".join(lines))
 
@@ -267,6 +317,9 @@ def main() -> int:
         help="use a group's mirror as it is (e.g. a 'before' pass while tests are edited)",
     )
     ap.add_argument("--report", action="store_true", help="print the per-module table and stop")
+    ap.add_argument(
+        "--before", action="store_true", help="with --report: the first full pass's table"
+    )
     ap.add_argument("--show", metavar="MUTANT", help="print one mutant's diff and stop")
     ap.add_argument(
         "--spawn",
@@ -288,7 +341,7 @@ def main() -> int:
     groups = args.group or list(specs)
 
     if args.report or args.diffs:
-        report(groups)
+        report(groups, before=args.before)
         if args.diffs:
             print(f"diffs: {write_diffs(groups)}")
         return 0
@@ -303,6 +356,8 @@ def main() -> int:
         if args.fresh and (BUILD / group).exists():
             shutil.rmtree(BUILD / group)
         mirror = BUILD / group
+        if args.mutants:
+            save_first_pass(group)
         if not (args.no_sync and (mirror / "pyproject.toml").exists()):
             build_mirror(group, common, specs[group], spawn=args.spawn)
         # subprocesses started by a test import the mutated copy too

@@ -158,13 +158,13 @@ def results(group: str, before: bool = False) -> dict[str, dict[str, str]]:
     """{module: {mutant: column}} of a group's mirror (mutants/**/*.py.meta).
 
     mutmut forgets the verdicts of the mutants whose tests changed and re-runs only the
-    mutants it is given: a mutant it has not re-run keeps its verdict of the first full
-    pass (first-pass.json, written before a group is re-run). `before`: that pass only.
+    mutants it is given, so every run's verdicts are also kept in verdicts.json (the
+    latest verdict of each mutant; run.py merges after each run) and first-pass.json
+    (the first complete pass, the "before" of the triage). `before`: that pass only.
     """
-    first = BUILD / group / "first-pass.json"
-    kept = json.loads(first.read_text()) if first.exists() else {}
+    first, kept = _load(group, "first-pass.json"), _load(group, "verdicts.json")
     if before:
-        return kept
+        return first
     root = BUILD / group / "mutants"
     out: dict[str, dict[str, str]] = {}
     for meta in sorted(root.rglob("*.py.meta")) if root.exists() else []:
@@ -173,17 +173,26 @@ def results(group: str, before: bool = False) -> dict[str, dict[str, str]]:
             module = ".".join(meta.relative_to(root).with_suffix("").with_suffix("").parts)
             out[module] = {k: COLUMN_BY_EXIT_CODE.get(v, "timeout") for k, v in codes.items()}
             for k, v in out[module].items():
-                if v == "not run" and k in kept.get(module, {}):
-                    out[module][k] = kept[module][k]
+                for older in (kept, first):
+                    if v == "not run" and k in older.get(module, {}):
+                        v = out[module][k] = older[module][k]
     return out
 
 
-def save_first_pass(group: str) -> None:
-    """Keep a complete pass's verdicts (see `results`) before mutants are re-run."""
-    first = BUILD / group / "first-pass.json"
+def _load(group: str, name: str) -> dict[str, dict[str, str]]:
+    path = BUILD / group / name
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def save_verdicts(group: str) -> None:
+    """Merge the mirror's current verdicts into verdicts.json, and keep the first
+    complete pass in first-pass.json (see `results`)."""
     verdicts = results(group)
-    done = verdicts and all(v != "not run" for m in verdicts.values() for v in m.values())
-    if not first.exists() and done:
+    if not verdicts:
+        return
+    (BUILD / group / "verdicts.json").write_text(json.dumps(verdicts, indent=0, sort_keys=True))
+    first = BUILD / group / "first-pass.json"
+    if not first.exists() and all(v != "not run" for m in verdicts.values() for v in m.values()):
         first.write_text(json.dumps(verdicts, indent=0, sort_keys=True))
 
 
@@ -341,6 +350,8 @@ def main() -> int:
     groups = args.group or list(specs)
 
     if args.report or args.diffs:
+        for group in groups:
+            save_verdicts(group)
         report(groups, before=args.before)
         if args.diffs:
             print(f"diffs: {write_diffs(groups)}")
@@ -356,8 +367,7 @@ def main() -> int:
         if args.fresh and (BUILD / group).exists():
             shutil.rmtree(BUILD / group)
         mirror = BUILD / group
-        if args.mutants:
-            save_first_pass(group)
+        save_verdicts(group)
         if not (args.no_sync and (mirror / "pyproject.toml").exists()):
             build_mirror(group, common, specs[group], spawn=args.spawn)
         # subprocesses started by a test import the mutated copy too
@@ -365,6 +375,7 @@ def main() -> int:
         cmd = [sys.executable, "-m", "mutmut", "run", "--max-children", str(args.workers)]
         print(f"== group {group}: {' '.join(cmd[1:])} {' '.join(args.mutants)}", flush=True)
         rc |= subprocess.call([*cmd, *args.mutants], cwd=mirror, env=env)
+        save_verdicts(group)
     report(groups)
     print(f"survivors: {BUILD / 'survivors.txt'}")
     return rc

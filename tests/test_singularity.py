@@ -111,3 +111,16 @@ def test_changing_knee_side_recomputes_at_the_same_state():
     task.knee_side = 1
     m_signed = task.manipulability(state)[0]
     assert m_abs == pytest.approx(-m_signed) and m_abs > 0
+
+
+def test_defaults_and_knee_side_values():
+    """Kills: the default name and force gains, a bool accepted as knee_side (`and` for
+    `or`), and -1 refused ((1, +1) / (1, -2))."""
+    task = SingularityAvoidanceTask()
+    assert task.name == "singularity_stance" and task.m0 == 0.05
+    np.testing.assert_array_equal(
+        [task.kp, task.kd, task.force_kp, task.force_kd], [[100.0], [20.0], [2e4], [1e3]]
+    )
+    assert SingularityAvoidanceTask(knee_side=-1).knee_side == -1
+    with pytest.raises(InvalidParameterError, match="knee_side"):
+        SingularityAvoidanceTask(knee_side=True)

@@ -208,3 +208,16 @@ def test_slip_com_task_name_params_and_plane():
     x, J, _ = SlipComTask(plane=(2, 0)).residual(state)
     np.testing.assert_allclose(x, state.com[[2, 0]])
     np.testing.assert_allclose(J, state.J_com[[2, 0]])
+
+
+def test_plane_rows_index_the_given_axes():
+    """plane_rows gives the rows of the axes in their order, as a slice when it can.
+    Kills the mutants of its one-axis and increasing-two-axes slices and of the test
+    that chooses between them."""
+    from wbc.tasks.slip_com import plane_rows
+
+    rows = np.arange(3)
+    for plane in [(0,), (1,), (2,), (0, 1), (1, 2), (0, 2), [0, 2], (2, 0), (1, 0)]:
+        r = plane_rows(plane)
+        assert rows[r].tolist() == list(plane), plane
+        assert isinstance(r, slice) == (len(plane) == 1 or plane[1] > plane[0]), plane

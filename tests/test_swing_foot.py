@@ -230,3 +230,14 @@ def test_start_swing_passes_beta_td_and_the_plane_and_subtree_gravity():
     np.testing.assert_allclose(
         sub.feedforward(state)[1], gravity_projection(state, J, "subtree", subtree=(2, 3))
     )
+
+
+def test_shape_at_the_take_off_phase_is_the_splines():
+    """At s = 0 exactly (the tick of start_swing: beta = beta_start) Pi and its two
+    derivatives are the spline's, not the lead-in's. Kills: `s <= 0.0` in shape."""
+    task = planned(beta_start=2.0, beta_td=1.2, start_slope=(0.3, 0.4))
+    c = -1.0 / (2.0 - 1.2)
+    pi, dpi, ddpi = task.shape(2.0)
+    np.testing.assert_allclose(pi, task._spline(0.0), atol=1e-12)
+    np.testing.assert_allclose(dpi, task._spline(0.0, 1) * c, atol=1e-12)
+    np.testing.assert_allclose(ddpi, task._spline(0.0, 2) * c * c, atol=1e-9)

@@ -91,3 +91,22 @@ def test_subtree_gravity_uses_the_given_joints():
     np.testing.assert_allclose(
         task.feedforward(state)[1], gravity_projection(state, J, "subtree", subtree=(3, 4))
     )
+
+
+def test_documented_defaults_and_a_changed_reference_at_the_same_state():
+    """The signature's defaults (upright, at rest; the starting gains), and a new
+    reference at the same State is not served from the per-State cache. Kills: the
+    default name, rate, acceleration and gains of TrunkOrientationTask and of
+    set_reference, and `last[1] != theta_d` in residual."""
+    task = TrunkOrientationTask()
+    assert task.name == "trunk" and task.theta_d == pytest.approx(math.pi / 2)
+    assert (task.theta_d_dot, task.theta_d_ddot) == (0.0, 0.0)
+    np.testing.assert_array_equal(
+        [task.kp, task.kd, task.force_kp, task.force_kd], [[400.0], [40.0], [1500.0], [150.0]]
+    )
+    task.set_reference(1.0)
+    assert (task.theta_d, task.theta_d_dot, task.theta_d_ddot) == (1.0, 0.0, 0.0)
+    state = ROBOT.update(*random_qv())
+    e1 = task.residual(state)[0][0]
+    task.set_reference(1.2)
+    assert task.residual(state)[0][0] == pytest.approx(e1 - 0.2, abs=1e-12)

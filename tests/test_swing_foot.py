@@ -241,3 +241,17 @@ def test_shape_at_the_take_off_phase_is_the_splines():
     np.testing.assert_allclose(pi, task._spline(0.0), atol=1e-12)
     np.testing.assert_allclose(dpi, task._spline(0.0, 1) * c, atol=1e-12)
     np.testing.assert_allclose(ddpi, task._spline(0.0, 2) * c * c, atol=1e-9)
+
+
+def test_plan_checks_a_new_angle_of_attack_and_touchdown_offset_takes_one():
+    """Kills: plan's bounds of a new alpha (0 -> 1, pi/2 -> 2 pi) and touchdown_offset
+    ignoring its argument (`... or True`)."""
+    task = SwingFootTask(l0=0.9)
+    task.plan(P0, 2.0, alpha=0.5, beta_td=1.2)
+    assert task.alpha == 0.5
+    with pytest.raises(InvalidParameterError, match="alpha"):
+        task.plan(P0, 2.0, alpha=2.0)
+    np.testing.assert_allclose(
+        task.touchdown_offset(0.7), [0.9 * math.cos(0.7), -0.9 * math.sin(0.7)]
+    )
+    np.testing.assert_allclose(task.touchdown_offset(), [0.9 * math.cos(0.5), -0.9 * math.sin(0.5)])

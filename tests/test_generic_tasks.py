@@ -170,3 +170,17 @@ def test_frame_task_force_feedforward_uses_unit_mass() -> None:
     state = ROBOT.update(biped.STANDING, np.zeros(5))
     task = FrameTask("foot", frame="swing_foot", axes=(0, 2), target_acc=(2.0, -1.0))
     np.testing.assert_allclose(task.compute(state).force_ref, [2.0, -1.0])
+
+
+def test_orientation_defaults_and_a_non_unit_normal():
+    """Zero gains by default; a normal given with any length is normalized. Kills: the
+    default gains of OrientationTask and `a * n` for `a / n` in _unit."""
+    task = OrientationTask("t", frame="hip", target=1.0)
+    np.testing.assert_array_equal([task.kp, task.kd, task.force_kp, task.force_kd], 0.0)
+    state = ROBOT.update(biped.STANDING + 0.1, RNG.uniform(-1, 1, 5))
+    long = OrientationTask("l", frame="hip", target=1.0, normal=(0.0, -3.0, 0.0), kp=5.0)
+    unit = OrientationTask("u", frame="hip", target=1.0, kp=5.0)
+    a, b = long.compute(state), unit.compute(state)
+    np.testing.assert_allclose(a.J, b.J)
+    np.testing.assert_allclose(a.bias, b.bias)
+    assert long.angle(state) == pytest.approx(unit.angle(state))

@@ -255,3 +255,22 @@ def test_plan_checks_a_new_angle_of_attack_and_touchdown_offset_takes_one():
         task.touchdown_offset(0.7), [0.9 * math.cos(0.7), -0.9 * math.sin(0.7)]
     )
     np.testing.assert_allclose(task.touchdown_offset(), [0.9 * math.cos(0.5), -0.9 * math.sin(0.5)])
+
+
+def test_documented_defaults_and_given_values():
+    """The signature's defaults (the starting gains, shape and subtree of the Table II
+    biped) and given values kept. Kills: the defaults of SwingFootTask.__init__, a given
+    beta_td ignored (`... or True`), alpha's lower bound 0 -> 1, beta_start not None
+    before a plan, subtree_joints dropped for the other projections, check_plane
+    refusing axis 1."""
+    task = SwingFootTask()
+    assert (task.alpha, task.l0, task.beta_td, task.clearance) == (1.2, 1.0, 1.2, 0.05)
+    assert (task.via_phase, task.lead_in, task.beta_start) == (0.5, 0.25, None)
+    np.testing.assert_array_equal(
+        [task.kp, task.kd, task.force_kp, task.force_kd],
+        [[400.0, 400.0], [40.0, 40.0], [2000.0, 2000.0], [150.0, 150.0]],
+    )
+    assert task.subtree_joints == (2, 3) and task.gravity_mode == "nullspace"
+    assert SwingFootTask(beta_td=1.0).beta_td == 1.0
+    assert SwingFootTask(alpha=0.5).alpha == 0.5
+    assert SwingFootTask(plane=(0, 1)).plane == (0, 1)

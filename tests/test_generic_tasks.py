@@ -184,3 +184,93 @@ def test_orientation_defaults_and_a_non_unit_normal():
     np.testing.assert_allclose(a.J, b.J)
     np.testing.assert_allclose(a.bias, b.bias)
     assert long.angle(state) == pytest.approx(unit.angle(state))
+
+
+def test_generic_defaults_and_every_argument_kept() -> None:
+    """Zero gains and no gravity compensation by default; the default TorqueTask name
+    and weight; every target, rate, acceleration and weight argument reaches the task.
+    Kills: the default gains / flag / name / weight of ComTask, FrameTask, TorqueTask,
+    and arguments passed on as None (FrameTask, OrientationTask, _TrackingTask)."""
+    for task in (ComTask(), FrameTask("f", frame="hip")):
+        np.testing.assert_array_equal([task.kp, task.kd, task.force_kp, task.force_kd], 0.0)
+    assert ComTask().gravity_compensation is False
+    torque = TorqueTask(na=5)
+    assert torque.name == "torque" and torque.weights.tolist() == [1.0] * 5
+    kw = {"target_vel": (0.1, 0.2), "target_acc": (1.0, -1.0), "weights": (2.0, 3.0)}
+    for task in (
+        ComTask(axes=(0, 2), target=(0.0, 1.0), **kw),
+        FrameTask("f", frame="hip", axes=(0, 2), target=(0.0, 1.0), **kw),
+    ):
+        np.testing.assert_array_equal(task.target, [0.0, 1.0])
+        np.testing.assert_array_equal(task.target_vel, [0.1, 0.2])
+        np.testing.assert_array_equal(task.target_acc, [1.0, -1.0])
+        np.testing.assert_array_equal(task.weights, [2.0, 3.0])
+    o = OrientationTask("o", frame="hip", target=1.0, target_vel=0.5, target_acc=0.2, weights=4.0)
+    assert (o.target[0], o.target_vel[0], o.target_acc[0], o.weights[0]) == (1.0, 0.5, 0.2, 4.0)
+
+
+def test_target_and_weight_validation() -> None:
+    """Kills in _optional: its fast paths accepting a NaN or wrongly shaped float64 array
+    or an int array as is, a float for a 2-row task not broadcast, a list for a 1-row
+    task escaping untyped; in _TrackingTask: negative weights accepted, zero or 0.5
+    refused; in _axes: repeated axes accepted."""
+    with pytest.raises(InvalidParameterError):
+        ComTask(axes=(0, 2), target=np.array([np.nan, 1.0]))
+    with pytest.raises(InvalidParameterError):
+        ComTask(axes=(0, 2), target=np.zeros(3))
+    assert PostureTask(joints=(1, 2), target=np.array([1, 2])).target.dtype == np.float64
+    np.testing.assert_array_equal(ComTask(axes=(0, 2), target=0.5).target, [0.5, 0.5])
+    assert OrientationTask("o", frame="hip", target=[1.0]).target.tolist() == [1.0]
+    with pytest.raises(InvalidParameterError, match="weights"):
+        ComTask(axes=(0, 2), weights=(-1.0, 1.0))
+    assert ComTask(axes=(0, 2), weights=(0.0, 0.5)).weights.tolist() == [0.0, 0.5]
+    with pytest.raises(InvalidParameterError, match="axes"):
+        ComTask(axes=(0, 0))
+
+
+def test_force_feedforward_with_only_a_rate_or_only_an_acceleration() -> None:
+    """m_eff a_d alone, Kd_f v_d alone. Kills in _TrackingTask.feedforward: m / a,
+    feedforward_mass(None), force_kd / v."""
+    s = ROBOT.update(biped.STANDING, np.zeros(5))
+    acc = ComTask(axes=(0, 2), target_acc=(1.0, -2.0)).compute(s)
+    np.testing.assert_allclose(acc.force_ref, [s.mass, -2.0 * s.mass])
+    vel = FrameTask("f", frame="hip", axes=(0, 2), force_kd=3.0, target_vel=(0.5, 2.0))
+    np.testing.assert_allclose(vel.compute(s).force_ref, [1.5, 6.0])
+    both = FrameTask(
+        "b", frame="hip", axes=(0, 2), force_kd=3.0, target_vel=(0.5, 2.0), target_acc=(2.0, 4.0)
+    )
+    np.testing.assert_allclose(both.compute(s).force_ref, [2.0 + 1.5, 4.0 + 6.0])
+
+
+def test_gravity_compensation_follows_the_robot() -> None:
+    """One CoM task on two robots of different mass: -m g of each. Kills the cache test
+    of ComTask.feedforward (key None, `==` for `!=`)."""
+    import pinocchio as pin
+
+    task = ComTask(axes=(0, 1, 2), gravity_compensation=True)
+    arm = RobotModel(pin.buildSampleModelManipulator())
+    for robot, q in ((ROBOT, biped.STANDING), (arm, pin.neutral(arm.model))):
+        s = robot.update(q, np.zeros(robot.model.nv))
+        np.testing.assert_allclose(task.compute(s).force_ref, -s.mass * s.gravity)
+
+
+def test_orientation_about_a_general_normal_and_on_a_spatial_robot() -> None:
+    """J = n^T J_angular for a normal that is not an axis; bias = n^T (angular Jdot v)
+    with n = -e_y on a robot whose angular drift is not zero. Kills: the axis slice used
+    for any normal (`... or True`, `!=`), and +drift for -drift with a negative axis."""
+    import pinocchio as pin
+
+    s = ROBOT.update(biped.STANDING + 0.2, RNG.uniform(-1, 1, 5))
+    n = np.array([0.6, -0.8, 0.0])
+    tilted = OrientationTask("t", frame="hip", normal=n, reference=(0.0, 0.0, 1.0))
+    np.testing.assert_allclose(tilted.compute(s).J[0], n @ s.frame("hip").J[3:], atol=1e-12)
+    model = pin.buildSampleModelHumanoid()
+    hand = "rarm_effector_body"
+    robot = RobotModel(model, frames=(hand,))
+    q = pin.neutral(model)
+    q[7:] += np.random.default_rng(2).uniform(-0.5, 0.5, model.nv - 6)
+    state = robot.update(q, np.random.default_rng(3).uniform(-1, 1, model.nv))
+    eq = OrientationTask("h", frame=hand).compute(state)
+    drift = state.frame(hand).drift[3:]
+    assert abs(drift[1]) > 1e-3
+    np.testing.assert_allclose(eq.bias, [-drift[1]], atol=1e-12)

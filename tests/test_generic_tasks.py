@@ -244,12 +244,16 @@ def test_force_feedforward_with_only_a_rate_or_only_an_acceleration() -> None:
 
 def test_gravity_compensation_follows_the_robot() -> None:
     """One CoM task on two robots of different mass: -m g of each. Kills the cache test
-    of ComTask.feedforward (key None, `==` for `!=`)."""
+    of ComTask.feedforward (key None or without the gravity, `==` for `!=`)."""
     import pinocchio as pin
 
     task = ComTask(axes=(0, 1, 2), gravity_compensation=True)
     arm = RobotModel(pin.buildSampleModelManipulator())
-    for robot, q in ((ROBOT, biped.STANDING), (arm, pin.neutral(arm.model))):
+    moon = biped.build_model()
+    moon.gravity.linear = np.array([0.0, 0.0, -1.62])  # same mass, other gravity
+    robots = ((ROBOT, biped.STANDING), (arm, pin.neutral(arm.model)))
+    robots += ((RobotModel(moon), biped.STANDING),)
+    for robot, q in robots:
         s = robot.update(q, np.zeros(robot.model.nv))
         np.testing.assert_allclose(task.compute(s).force_ref, -s.mass * s.gravity)
 

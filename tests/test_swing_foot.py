@@ -274,3 +274,11 @@ def test_documented_defaults_and_given_values():
     assert SwingFootTask(beta_td=1.0).beta_td == 1.0
     assert SwingFootTask(alpha=0.5).alpha == 0.5
     assert SwingFootTask(plane=(0, 1)).plane == (0, 1)
+
+
+def test_shape_rows_are_planar_in_every_phase():
+    """Pi and its derivatives are (2,) before, during and after the swing. Kills:
+    np.zeros(3) for the derivatives of the hold before the lead-in."""
+    task = planned(beta_start=2.0, beta_td=1.2)
+    for beta in (2.5, 2.05, 1.6, 1.0):  # hold, lead-in, spline, past touchdown
+        assert [a.shape for a in task.shape(beta)] == [(2,), (2,), (2,)], beta

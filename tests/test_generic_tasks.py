@@ -278,3 +278,9 @@ def test_orientation_about_a_general_normal_and_on_a_spatial_robot() -> None:
     drift = state.frame(hand).drift[3:]
     assert abs(drift[1]) > 1e-3
     np.testing.assert_allclose(eq.bias, [-drift[1]], atol=1e-12)
+
+
+def test_target_descriptors_on_the_class() -> None:
+    """On the class, a target attribute is its descriptor (introspection, help()).
+    Kills: _Target.__get__ reading the instance attribute of None."""
+    assert (ComTask.target.name, FrameTask.target_vel.name) == ("target", "target_vel")

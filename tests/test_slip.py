@@ -287,3 +287,17 @@ def test_inconsistent_start_raises():
         SlipState([0.0, 0.9], [1.0, 0.0], ([0, 0], [1, 0], [2, 0]))
     with pytest.raises(InvalidParameterError, match="method"):
         simulate(P, vlo_state(P, *U_GAIT), method="Euler")
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_energy_sums_every_leg_with_its_own_foot_height():
+    """Two springs, one foot off the ground: each adds k (l0 - l_i)^2 / 2 with its own
+    length. Kills in slip_energy: `=` for `+=` and z + p_z for z - p_z."""
+    x, v = np.array([0.1, 0.95]), np.array([1.0, 0.2])
+    feet = [np.array([0.0, 0.0]), np.array([0.5, 0.1])]
+    lengths = [np.hypot(*(x - f)) for f in feet]
+    spring = sum(0.5 * P.k * (P.l0 - length) ** 2 for length in lengths)
+    expected = 0.5 * P.m * (v @ v) + P.m * P.g * x[1] + spring
+    assert slip_energy(P, x, v, feet) == pytest.approx(expected, rel=1e-14)

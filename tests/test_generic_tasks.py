@@ -125,3 +125,162 @@ def test_orientation_general_normal_matches_the_axis_slice() -> None:
     b = OrientationTask("b", frame="hip", target=1.0, normal=(1e-7, -1.0, 0.0)).residual(s)
     for x, y in zip(a, b, strict=True):
         np.testing.assert_allclose(x, y, atol=1e-6)
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+# (docs/testing.md, "Mutation testing": each test names the mutants it kills)
+
+
+def test_posture_defaults_targets_and_joint_checks() -> None:
+    """Kills in PostureTask: the default name and zero gains, target_vel / target_acc /
+    weights not passed on, the out-of-range tests (`and`, `>`), and a Jacobian kept
+    for a robot with another nv (`J.shape[1] == nv`)."""
+    import pinocchio as pin
+
+    state = ROBOT.update(biped.STANDING, np.zeros(5))
+    plain = PostureTask(nv=5)
+    assert plain.name == "posture"
+    eq = PostureTask(nv=5, target=np.ones(5)).compute(state)
+    np.testing.assert_array_equal(eq.acc_ref, 0.0)  # zero gains by default
+    np.testing.assert_array_equal(eq.force_ref, 0.0)
+    moving = PostureTask(
+        joints=(1, 3),
+        target_vel=(1.0, 2.0),
+        target_acc=(0.5, -0.5),
+        weights=(2.0, 3.0),
+        kd=4.0,
+        force_kd=10.0,
+    )
+    eq = moving.compute(ROBOT.update(biped.STANDING, np.zeros(5)))
+    np.testing.assert_allclose(eq.acc_ref, [0.5 + 4.0, -0.5 + 8.0])
+    np.testing.assert_allclose(eq.force_ref, [0.5 + 10.0, -0.5 + 20.0])  # m_eff = 1
+    np.testing.assert_array_equal(moving.weights, [2.0, 3.0])
+    for bad in ({"joints": (7,)}, {"joints": (5,)}, {"joints": (1,), "q_indices": (5,)}):
+        with pytest.raises(InvalidParameterError, match="out of range"):
+            PostureTask(**bad).compute(state)
+    arm = RobotModel(pin.buildSampleModelManipulator())
+    task = PostureTask(joints=(0, 1), target=(0.0, 0.0))
+    assert task.compute(state).J.shape == (2, 5)
+    other = arm.update(pin.neutral(arm.model), np.zeros(arm.model.nv))
+    assert task.compute(other).J.shape == (2, arm.model.nv)
+
+
+def test_frame_task_force_feedforward_uses_unit_mass() -> None:
+    """Kills: _TrackingTask.feedforward_mass returning another value than 1."""
+    state = ROBOT.update(biped.STANDING, np.zeros(5))
+    task = FrameTask("foot", frame="swing_foot", axes=(0, 2), target_acc=(2.0, -1.0))
+    np.testing.assert_allclose(task.compute(state).force_ref, [2.0, -1.0])
+
+
+def test_orientation_defaults_and_a_non_unit_normal():
+    """Zero gains by default; a normal given with any length is normalized. Kills: the
+    default gains of OrientationTask and `a * n` for `a / n` in _unit."""
+    task = OrientationTask("t", frame="hip", target=1.0)
+    np.testing.assert_array_equal([task.kp, task.kd, task.force_kp, task.force_kd], 0.0)
+    state = ROBOT.update(biped.STANDING + 0.1, RNG.uniform(-1, 1, 5))
+    long = OrientationTask("l", frame="hip", target=1.0, normal=(0.0, -3.0, 0.0), kp=5.0)
+    unit = OrientationTask("u", frame="hip", target=1.0, kp=5.0)
+    a, b = long.compute(state), unit.compute(state)
+    np.testing.assert_allclose(a.J, b.J)
+    np.testing.assert_allclose(a.bias, b.bias)
+    assert long.angle(state) == pytest.approx(unit.angle(state))
+
+
+def test_generic_defaults_and_every_argument_kept() -> None:
+    """Zero gains and no gravity compensation by default; the default TorqueTask name
+    and weight; every target, rate, acceleration and weight argument reaches the task.
+    Kills: the default gains / flag / name / weight of ComTask, FrameTask, TorqueTask,
+    and arguments passed on as None (FrameTask, OrientationTask, _TrackingTask)."""
+    for task in (ComTask(), FrameTask("f", frame="hip")):
+        np.testing.assert_array_equal([task.kp, task.kd, task.force_kp, task.force_kd], 0.0)
+    assert ComTask().gravity_compensation is False
+    torque = TorqueTask(na=5)
+    assert torque.name == "torque" and torque.weights.tolist() == [1.0] * 5
+    kw = {"target_vel": (0.1, 0.2), "target_acc": (1.0, -1.0), "weights": (2.0, 3.0)}
+    for task in (
+        ComTask(axes=(0, 2), target=(0.0, 1.0), **kw),
+        FrameTask("f", frame="hip", axes=(0, 2), target=(0.0, 1.0), **kw),
+    ):
+        np.testing.assert_array_equal(task.target, [0.0, 1.0])
+        np.testing.assert_array_equal(task.target_vel, [0.1, 0.2])
+        np.testing.assert_array_equal(task.target_acc, [1.0, -1.0])
+        np.testing.assert_array_equal(task.weights, [2.0, 3.0])
+    o = OrientationTask("o", frame="hip", target=1.0, target_vel=0.5, target_acc=0.2, weights=4.0)
+    assert (o.target[0], o.target_vel[0], o.target_acc[0], o.weights[0]) == (1.0, 0.5, 0.2, 4.0)
+
+
+def test_target_and_weight_validation() -> None:
+    """Kills in _optional: its fast paths accepting a NaN or wrongly shaped float64 array
+    or an int array as is, a float for a 2-row task not broadcast, a list for a 1-row
+    task escaping untyped; in _TrackingTask: negative weights accepted, zero or 0.5
+    refused; in _axes: repeated axes accepted."""
+    with pytest.raises(InvalidParameterError):
+        ComTask(axes=(0, 2), target=np.array([np.nan, 1.0]))
+    with pytest.raises(InvalidParameterError):
+        ComTask(axes=(0, 2), target=np.zeros(3))
+    assert PostureTask(joints=(1, 2), target=np.array([1, 2])).target.dtype == np.float64
+    np.testing.assert_array_equal(ComTask(axes=(0, 2), target=0.5).target, [0.5, 0.5])
+    assert OrientationTask("o", frame="hip", target=[1.0]).target.tolist() == [1.0]
+    with pytest.raises(InvalidParameterError, match="weights"):
+        ComTask(axes=(0, 2), weights=(-1.0, 1.0))
+    assert ComTask(axes=(0, 2), weights=(0.0, 0.5)).weights.tolist() == [0.0, 0.5]
+    with pytest.raises(InvalidParameterError, match="axes"):
+        ComTask(axes=(0, 0))
+
+
+def test_force_feedforward_with_only_a_rate_or_only_an_acceleration() -> None:
+    """m_eff a_d alone, Kd_f v_d alone. Kills in _TrackingTask.feedforward: m / a,
+    feedforward_mass(None), force_kd / v."""
+    s = ROBOT.update(biped.STANDING, np.zeros(5))
+    acc = ComTask(axes=(0, 2), target_acc=(1.0, -2.0)).compute(s)
+    np.testing.assert_allclose(acc.force_ref, [s.mass, -2.0 * s.mass])
+    vel = FrameTask("f", frame="hip", axes=(0, 2), force_kd=3.0, target_vel=(0.5, 2.0))
+    np.testing.assert_allclose(vel.compute(s).force_ref, [1.5, 6.0])
+    both = FrameTask(
+        "b", frame="hip", axes=(0, 2), force_kd=3.0, target_vel=(0.5, 2.0), target_acc=(2.0, 4.0)
+    )
+    np.testing.assert_allclose(both.compute(s).force_ref, [2.0 + 1.5, 4.0 + 6.0])
+
+
+def test_gravity_compensation_follows_the_robot() -> None:
+    """One CoM task on two robots of different mass: -m g of each. Kills the cache test
+    of ComTask.feedforward (key None or without the gravity, `==` for `!=`)."""
+    import pinocchio as pin
+
+    task = ComTask(axes=(0, 1, 2), gravity_compensation=True)
+    arm = RobotModel(pin.buildSampleModelManipulator())
+    moon = biped.build_model()
+    moon.gravity.linear = np.array([0.0, 0.0, -1.62])  # same mass, other gravity
+    robots = ((ROBOT, biped.STANDING), (arm, pin.neutral(arm.model)))
+    robots += ((RobotModel(moon), biped.STANDING),)
+    for robot, q in robots:
+        s = robot.update(q, np.zeros(robot.model.nv))
+        np.testing.assert_allclose(task.compute(s).force_ref, -s.mass * s.gravity)
+
+
+def test_orientation_about_a_general_normal_and_on_a_spatial_robot() -> None:
+    """J = n^T J_angular for a normal that is not an axis; bias = n^T (angular Jdot v)
+    with n = -e_y on a robot whose angular drift is not zero. Kills: the axis slice used
+    for any normal (`... or True`, `!=`), and +drift for -drift with a negative axis."""
+    import pinocchio as pin
+
+    s = ROBOT.update(biped.STANDING + 0.2, RNG.uniform(-1, 1, 5))
+    n = np.array([0.6, -0.8, 0.0])
+    tilted = OrientationTask("t", frame="hip", normal=n, reference=(0.0, 0.0, 1.0))
+    np.testing.assert_allclose(tilted.compute(s).J[0], n @ s.frame("hip").J[3:], atol=1e-12)
+    model = pin.buildSampleModelHumanoid()
+    hand = "rarm_effector_body"
+    robot = RobotModel(model, frames=(hand,))
+    q = pin.neutral(model)
+    q[7:] += np.random.default_rng(2).uniform(-0.5, 0.5, model.nv - 6)
+    state = robot.update(q, np.random.default_rng(3).uniform(-1, 1, model.nv))
+    eq = OrientationTask("h", frame=hand).compute(state)
+    drift = state.frame(hand).drift[3:]
+    assert abs(drift[1]) > 1e-3
+    np.testing.assert_allclose(eq.bias, [-drift[1]], atol=1e-12)
+
+
+def test_target_descriptors_on_the_class() -> None:
+    """On the class, a target attribute is its descriptor (introspection, help()).
+    Kills: _Target.__get__ reading the instance attribute of None."""
+    assert (ComTask.target.name, FrameTask.target_vel.name) == ("target", "target_vel")

@@ -184,3 +184,101 @@ def test_degenerate_swing_raises():
     task = SwingFootTask(beta_td=1.2)
     with pytest.raises(InvalidParameterError, match=r"beta_start.*1\.2"):
         task.plan(P0, 1.2)
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_beta_is_measured_from_the_stance_frame_wherever_it_is():
+    """beta uses x_G - x_S also when S is not at the origin (here the swing foot stands
+    in for S). Kills: x_G + x_S in SwingFootTask.beta."""
+    state = ROBOT.update(WALKING, np.zeros(5))
+    task = SwingFootTask(stance_frame="swing_foot")
+    s = state.frame("swing_foot").pos
+    assert np.abs(s[[0, 2]]).max() > 0.05
+    d = state.com[[0, 2]] - s[[0, 2]]
+    assert task.beta(state) == pytest.approx(math.atan2(d[1], d[0]), abs=1e-12)
+
+
+def test_jacobian_and_drift_with_a_moving_stance_frame():
+    """The stance point's own motion enters xi (J_d = J_G - J_S, its drift): checked by
+    finite differences with the hip as stance frame. Kills: J_G + J_S, x_G + x_S and
+    b_G + b_S in SwingFootTask.residual."""
+    for _ in range(3):
+        q, v = random_qv()
+        task = SwingFootTask(stance_frame="hip")
+        beta = task.beta(ROBOT.update(q, v))
+        task.plan(P0, beta + 0.4, beta_td=beta - 0.3)
+        err_J, err_bias = fd_errors(task, q, v)
+        assert err_J < 1e-7 and err_bias < 1e-6
+
+
+def test_start_swing_passes_beta_td_and_the_plane_and_subtree_gravity():
+    """Kills: start_swing dropping beta_td or using the default plane for the CoM, and
+    SwingFootTask.feedforward dropping subtree_joints (the "subtree" projection)."""
+    q, v = random_qv()
+    state = ROBOT.update(q, v)
+    task = SwingFootTask()
+    task.start_swing(state, beta_td=1.1)
+    assert task.beta_td == 1.1
+    flipped = SwingFootTask(plane=(2, 0))  # the axes in the other order
+    flipped.start_swing(state, beta_td=task.beta(state) - 0.5)
+    np.testing.assert_allclose(flipped.residual(state)[0], 0.0, atol=1e-12)
+    sub = SwingFootTask(gravity_projection="subtree", subtree_joints=(2, 3))
+    sub.start_swing(state)
+    J = sub.residual(state)[1]
+    np.testing.assert_allclose(
+        sub.feedforward(state)[1], gravity_projection(state, J, "subtree", subtree=(2, 3))
+    )
+
+
+def test_shape_at_the_take_off_phase_is_the_splines():
+    """At s = 0 exactly (the tick of start_swing: beta = beta_start) Pi and its two
+    derivatives are the spline's, not the lead-in's. Kills: `s <= 0.0` in shape."""
+    task = planned(beta_start=2.0, beta_td=1.2, start_slope=(0.3, 0.4))
+    c = -1.0 / (2.0 - 1.2)
+    pi, dpi, ddpi = task.shape(2.0)
+    np.testing.assert_allclose(pi, task._spline(0.0), atol=1e-12)
+    np.testing.assert_allclose(dpi, task._spline(0.0, 1) * c, atol=1e-12)
+    np.testing.assert_allclose(ddpi, task._spline(0.0, 2) * c * c, atol=1e-9)
+
+
+def test_plan_checks_a_new_angle_of_attack_and_touchdown_offset_takes_one():
+    """Kills: plan's bounds of a new alpha (0 -> 1, pi/2 -> 2 pi) and touchdown_offset
+    ignoring its argument (`... or True`)."""
+    task = SwingFootTask(l0=0.9)
+    task.plan(P0, 2.0, alpha=0.5, beta_td=1.2)
+    assert task.alpha == 0.5
+    with pytest.raises(InvalidParameterError, match="alpha"):
+        task.plan(P0, 2.0, alpha=2.0)
+    np.testing.assert_allclose(
+        task.touchdown_offset(0.7), [0.9 * math.cos(0.7), -0.9 * math.sin(0.7)]
+    )
+    np.testing.assert_allclose(task.touchdown_offset(), [0.9 * math.cos(0.5), -0.9 * math.sin(0.5)])
+
+
+def test_documented_defaults_and_given_values():
+    """The signature's defaults (the starting gains, shape and subtree of the Table II
+    biped) and given values kept. Kills: the defaults of SwingFootTask.__init__, a given
+    beta_td ignored (`... or True`), alpha's lower bound 0 -> 1, beta_start not None
+    before a plan, subtree_joints dropped for the other projections, check_plane
+    refusing axis 1."""
+    task = SwingFootTask()
+    assert (task.alpha, task.l0, task.beta_td, task.clearance) == (1.2, 1.0, 1.2, 0.05)
+    assert (task.via_phase, task.lead_in, task.beta_start) == (0.5, 0.25, None)
+    np.testing.assert_array_equal(
+        [task.kp, task.kd, task.force_kp, task.force_kd],
+        [[400.0, 400.0], [40.0, 40.0], [2000.0, 2000.0], [150.0, 150.0]],
+    )
+    assert task.subtree_joints == (2, 3) and task.gravity_mode == "nullspace"
+    assert SwingFootTask(beta_td=1.0).beta_td == 1.0
+    assert SwingFootTask(alpha=0.5).alpha == 0.5
+    assert SwingFootTask(plane=(0, 1)).plane == (0, 1)
+
+
+def test_shape_rows_are_planar_in_every_phase():
+    """Pi and its derivatives are (2,) before, during and after the swing. Kills:
+    np.zeros(3) for the derivatives of the hold before the lead-in."""
+    task = planned(beta_start=2.0, beta_td=1.2)
+    for beta in (2.5, 2.05, 1.6, 1.0):  # hold, lead-in, spline, past touchdown
+        assert [a.shape for a in task.shape(beta)] == [(2,), (2,), (2,)], beta

@@ -55,11 +55,6 @@ def check_plane(plane: Sequence[int]) -> tuple[int, int]:
     return int(p[0]), int(p[1])
 
 
-def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Planar cross product a_0 b_1 - a_1 b_0 (2-row arrays broadcast over columns)."""
-    return a[0] * b[1] - a[1] * b[0]
-
-
 def com_rows(state: State, plane: Sequence[int] = PLANE) -> tuple[np.ndarray, ...]:
     """Planar CoM position, velocity, Jacobian (2, nv) and Jdot v of the State."""
     p = list(plane)

@@ -173,16 +173,6 @@ def test_unknown_projection_raises():
 # ---------------------------------------------------------------- mutation-testing pass
 
 
-def test_cross2_is_the_planar_cross_product():
-    """Kills the 7 mutants of slip_com.cross2 (a public helper that nothing uses)."""
-    from wbc.tasks.slip_com import cross2
-
-    a, b = np.array([2.0, 3.0]), np.array([5.0, 7.0])
-    assert cross2(a, b) == pytest.approx(2.0 * 7.0 - 3.0 * 5.0)
-    cols = cross2(np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([[0.0, 1.0], [1.0, 0.0]]))
-    np.testing.assert_allclose(cols, [1.0, -1.0])
-
-
 def test_gravity_projection_none_and_per_plane_memo():
     """Kills in gravity_projection: the "none" branch (its name, np.zeros of the wrong
     size) and the memo of the off-plane gravity keyed without the plane."""

@@ -140,8 +140,9 @@ def test_posture_defaults_targets_and_joint_checks() -> None:
     state = ROBOT.update(biped.STANDING, np.zeros(5))
     plain = PostureTask(nv=5)
     assert plain.name == "posture"
-    eq = PostureTask(nv=5, target=np.ones(5)).compute(state)
-    np.testing.assert_array_equal(eq.acc_ref, 0.0)  # zero gains by default
+    moving_state = ROBOT.update(biped.STANDING, np.ones(5))
+    eq = PostureTask(nv=5, target=np.ones(5)).compute(moving_state)
+    np.testing.assert_array_equal(eq.acc_ref, 0.0)  # zero gains by default (e, edot != 0)
     np.testing.assert_array_equal(eq.force_ref, 0.0)
     moving = PostureTask(
         joints=(1, 3),
@@ -158,6 +159,12 @@ def test_posture_defaults_targets_and_joint_checks() -> None:
     for bad in ({"joints": (7,)}, {"joints": (5,)}, {"joints": (1,), "q_indices": (5,)}):
         with pytest.raises(InvalidParameterError, match="out of range"):
             PostureTask(**bad).compute(state)
+    # a floating base (nq = nv + 1): a joint index nv is out of range although q has it
+    human = RobotModel(pin.buildSampleModelHumanoid())
+    nv = human.model.nv
+    free = human.update(pin.neutral(human.model), np.zeros(nv))
+    with pytest.raises(InvalidParameterError, match="out of range"):
+        PostureTask(joints=(nv,), q_indices=(nv,)).compute(free)
     arm = RobotModel(pin.buildSampleModelManipulator())
     task = PostureTask(joints=(0, 1), target=(0.0, 0.0))
     assert task.compute(state).J.shape == (2, 5)

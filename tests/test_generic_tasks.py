@@ -258,8 +258,8 @@ def test_gravity_compensation_follows_the_robot() -> None:
     arm = RobotModel(pin.buildSampleModelManipulator())
     moon = biped.build_model()
     moon.gravity.linear = np.array([0.0, 0.0, -1.62])  # same mass, other gravity
-    robots = ((ROBOT, biped.STANDING), (arm, pin.neutral(arm.model)))
-    robots += ((RobotModel(moon), biped.STANDING),)
+    robots = ((ROBOT, biped.STANDING), (RobotModel(moon), biped.STANDING))
+    robots += ((arm, pin.neutral(arm.model)),)
     for robot, q in robots:
         s = robot.update(q, np.zeros(robot.model.nv))
         np.testing.assert_allclose(task.compute(s).force_ref, -s.mass * s.gravity)

@@ -301,3 +301,16 @@ def test_energy_sums_every_leg_with_its_own_foot_height():
     spring = sum(0.5 * P.k * (P.l0 - length) ** 2 for length in lengths)
     expected = 0.5 * P.m * (v @ v) + P.m * P.g * x[1] + spring
     assert slip_energy(P, x, v, feet) == pytest.approx(expected, rel=1e-14)
+
+
+def test_spring_force_from_a_foot_off_the_ground():
+    """The CoM task evaluates the springs at the robot's feet, which need not be on the
+    ground: f = k (l0 - |d|) d / |d| with d = x_com - x_foot. Kills: z + p_z in
+    _leg_force."""
+    x, foot = np.array([0.1, 0.9]), np.array([0.3, 0.15])
+    d = x - foot
+    expected = P.k * (P.l0 - np.hypot(*d)) * d / np.hypot(*d)
+    np.testing.assert_allclose(spring_force(P, x, foot), expected, rtol=1e-13)
+    np.testing.assert_allclose(
+        slip_acceleration(P, x, [foot]), expected / P.m + [0.0, -P.g], rtol=1e-13
+    )

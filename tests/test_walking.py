@@ -197,3 +197,39 @@ def test_wbc_walk_bad_solver_exits_2(capsys):
     assert cli.main(["walk", "--solver", "pid", "--steps", "1"]) == 2
     err = capsys.readouterr().err
     assert "pid" in err and "fl" in err and "Traceback" not in err
+
+
+# ---------------------------------------------------------------- mutation-testing pass
+
+
+def test_with_solver_keeps_the_changed_fields_and_takes_the_new_defaults():
+    """Fields that differ from this solver's defaults are kept, the others take the
+    other solver's defaults, and `changes` win. Kills the mutants of
+    WalkingParams.with_solver (none of its tests were in the walking group)."""
+    ns = WalkingParams.for_solver("nullspace", k_E=2.0)
+    fl = ns.with_solver("fl")
+    assert fl == WalkingParams(solver="fl", k_E=2.0)  # nullspace's swing defaults dropped
+    back = fl.with_solver("nullspace", touchdown_lead=0.05)
+    assert back == WalkingParams.for_solver("nullspace", k_E=2.0, touchdown_lead=0.05)
+    custom = WalkingParams.for_solver("nullspace", swing_force_kp=1e4)
+    assert custom.with_solver("wqp").swing_force_kp == 1e4  # a changed field is kept
+
+
+def test_converged_fixed_point_of_the_last_five_steps():
+    """Mean and spread (max - min) of the last 5 VLO points by default. Kills in
+    wbc.sim.gait: the default `last`, max + min for the spreads, and to_dict."""
+    import dataclasses
+
+    from wbc.sim.gait import StepMetrics, converged_fixed_point
+
+    def step(i: int) -> StepMetrics:
+        values = {f.name: 0.0 for f in dataclasses.fields(StepMetrics)}
+        return StepMetrics(**{**values, "index": i, "vlo_z": 1.0 + i, "vlo_theta": 0.1 * i})
+
+    steps = [step(i) for i in range(7)]
+    fp = converged_fixed_point(steps)
+    assert fp["steps_used"] == 5
+    assert fp["z"] == pytest.approx(5.0) and fp["z_spread"] == pytest.approx(4.0)
+    assert fp["theta"] == pytest.approx(0.4) and fp["theta_spread"] == pytest.approx(0.4)
+    assert converged_fixed_point([]) is None
+    assert steps[3].to_dict() == dataclasses.asdict(steps[3])

@@ -34,7 +34,7 @@ from wbc.apps.reproduce.metrics import (
     phase_lag,
     violations,
 )
-from wbc.apps.reproduce.report import CONVERGED, PAPER, markdown
+from wbc.apps.reproduce.report import markdown
 from wbc.apps.reproduce.runs import (
     DEFAULT_STEPS,
     ENERGY_GAINS,
@@ -47,6 +47,7 @@ from wbc.apps.reproduce.runs import (
     run_all,
 )
 from wbc.apps.reproduce.study import Study, reproduce
+from wbc.apps.reproduce.text import CONVERGED, PAPER
 
 __all__ = [
     "CONVERGED",

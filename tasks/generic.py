@@ -27,8 +27,10 @@ import numpy as np
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, ShapeError
 from wbc.model import State, axis_selector
+from wbc.program import frame_offset
 from wbc.stack import register_task
 from wbc.task import MAX_DIM, Task, TaskEquation
+from wbc.tasks import kinds
 
 __all__ = ["ComTask", "FrameTask", "OrientationTask", "PostureTask", "TorqueTask"]
 
@@ -69,7 +71,16 @@ class _Target:
         return self if task is None else getattr(task, self.attr)
 
     def __set__(self, task: _TrackingTask, value: object) -> None:
-        setattr(task, self.attr, _optional(self.name, value, task.dim))
+        a = _optional(self.name, value, task.dim)
+        setattr(task, self.attr, a)
+        # kernel_params: (has target, has rate, has acceleration, p_d, v_d, a_d)
+        i, k = _TARGETS.index(self.name), task.dim
+        p = task.kernel_params
+        p[i] = a is not None
+        p[3 + i * k : 3 + (i + 1) * k] = 0.0 if a is None else a
+
+
+_TARGETS = ("target", "target_vel", "target_acc")
 
 
 class _TrackingTask(Task):
@@ -93,12 +104,14 @@ class _TrackingTask(Task):
         weights: object,
     ) -> None:
         super().__init__(name, dim, kp, kd, force_kp, force_kd)
+        self.kernel_params = np.zeros(3 + 3 * self.dim)
         self.target, self.target_vel, self.target_acc = target, target_vel, target_acc
         self.weights = _optional("weights", weights, dim)
         if self.weights is not None and np.any(self.weights < 0):
             raise InvalidParameterError(f"weights must be >= 0, got {weights!r}")
 
     target, target_vel, target_acc = _Target(), _Target(), _Target()
+    row_kernel = "wbc.tasks.kernels:rows"
 
     def error(self, value: np.ndarray) -> np.ndarray:
         """e = value - target (no error without a target)."""
@@ -172,6 +185,13 @@ class ComTask(_TrackingTask):
         s = self._sel
         return self.error(state.com[s]), state.J_com[s], state.com_drift[s]
 
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray]:
+        lay = robot.layout
+        ints = [lay.com.start, lay.com_drift.start, lay.J_com.start, robot.nv, *self.axes]
+        weight = -robot.mass * robot.gravity[list(self.axes)]
+        f_grav = weight if self.gravity_compensation else np.zeros(self.dim)
+        return kinds.TRACK_POINT, ints, np.concatenate(([robot.mass], f_grav))
+
     def feedforward_mass(self, state: State) -> float:
         return state.mass
 
@@ -230,6 +250,12 @@ class FrameTask(_TrackingTask):
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         f, s = state.frame(self.frame), self._sel
         return self.error(f.pos[s]), f.J[s], f.drift[s]
+
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray]:
+        o = frame_offset(robot, self.frame)
+        nv = robot.nv
+        ints = [o, o + 12 + 6 * nv, o + 12, nv, *self.axes]
+        return kinds.TRACK_POINT, ints, np.concatenate(([1.0], np.zeros(self.dim)))
 
 
 @register_task("posture")
@@ -293,20 +319,27 @@ class PostureTask(_TrackingTask):
             weights,
         )
 
+    def _check_robot(self, nq: int, nv: int) -> None:
+        if max(self.joints) >= nv or max(self.q_indices) >= nq:
+            raise InvalidParameterError(
+                f"{self.name}: joints {self.joints} (q indices {self.q_indices}) out of "
+                f"range for nq={nq}, nv={nv}"
+            )
+        if nq != nv and self.q_indices == self.joints:
+            raise InvalidParameterError(
+                f"{self.name}: nq={nq} != nv={nv} (a floating base?): give "
+                f"q_indices, the joints' indices into q"
+            )
+
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray]:
+        self._check_robot(robot.nq, robot.nv)
+        ints = [robot.layout.q.start + i for i in self.q_indices] + list(self.joints)
+        return kinds.POSTURE, ints, np.zeros(1)
+
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         J = self._J
         if J is None or J.shape[1] != state.nv:
-            nq = state.q.shape[0]
-            if max(self.joints) >= state.nv or max(self.q_indices) >= nq:
-                raise InvalidParameterError(
-                    f"{self.name}: joints {self.joints} (q indices {self.q_indices}) out of "
-                    f"range for nq={nq}, nv={state.nv}"
-                )
-            if nq != state.nv and self.q_indices == self.joints:
-                raise InvalidParameterError(
-                    f"{self.name}: nq={nq} != nv={state.nv} (a floating base?): give "
-                    f"q_indices, the joints' indices into q"
-                )
+            self._check_robot(state.q.shape[0], state.nv)
             J = np.zeros((self.dim, state.nv))
             J[np.arange(self.dim), self.joints] = 1.0
             self._J = checks.readonly(J)
@@ -382,6 +415,10 @@ class OrientationTask(_TrackingTask):
         super().__init__(
             name, 1, kp, kd, force_kp, force_kd, target, target_vel, target_acc, weights
         )
+
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray]:
+        consts = np.concatenate((self._K.ravel(), self._row.ravel()))
+        return kinds.ORIENTATION, [frame_offset(robot, self.frame)], consts
 
     def angle(self, state: State) -> float:
         """The frame's current angle theta [rad] in (-pi, pi]."""

@@ -26,10 +26,11 @@ S as given (tests/test_floating_base.py: pinocchio's sample humanoid).
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,7 +38,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from wbc import checks
+from wbc import checks, compiled
 from wbc.exceptions import InvalidParameterError, UnknownNameError, WbcError
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -137,8 +138,8 @@ class ContactSet:
     """What depends only on which contacts are active (built once per set, then cached):
     the stacking of Jc and lambda, and the constant parts of the contacts' force maps."""
 
-    __slots__ = ("base_A0", "base_mg", "base_sel", "contacts", "k", "known", "maps", "names")
-    __slots__ += ("offsets", "selectors", "single")
+    __slots__ = ("base_A0", "base_mg", "base_sel", "contacts", "k", "kernel_table", "known")
+    __slots__ += ("maps", "names", "offsets", "selectors", "single")
 
     def __init__(self, model: RobotModel, contacts: tuple[Contact, ...]) -> None:
         base = model.base_contact
@@ -153,6 +154,10 @@ class ContactSet:
         }
         self.k = int(offs[-1])
         self.single = len(contacts) == 1
+        # for `wbc.kernels.contacts.contact_rows`: (frame offset, dim, axes) per contact
+        self.kernel_table = np.zeros((len(contacts), 5), dtype=np.int64)
+        for row, c in zip(self.kernel_table, contacts, strict=True):
+            row[: 2 + c.dim] = (model.layout.frames[c.frame], c.dim, *c.axes)
         nv, na = model.nv, model.actuation.shape[1]
         nx = nv + na + self.k
         # Active contacts: F = lambda block, a constant selection.
@@ -176,13 +181,80 @@ class ContactSet:
             self.base_mg = model.mass * model.gravity[self.base_sel]
 
 
-@dataclass(slots=True, eq=False)
-class State:
-    """Everything computed once per control tick (arrays are owned; read-only by convention).
+class StateLayout:
+    """Where each quantity lies in a State's buffer (`wbc.kernels.state`), per model.
 
-    Derived quantities (M^-1, force maps, the closed-chain terms of `wbc.reduced`) are
-    computed on first use and cached on the State, so mutating a field would make them
-    stale: build a new State with `RobotModel.update` instead.
+    Attributes:
+        size: buffer length; q, v, M, h, g, com, com_vel, com_drift, J_com: slices;
+        frames: per tracked frame name, the offset of its block (pos 3, rot 9, J 6 nv,
+        drift 6); frame_size: that block's length.
+    """
+
+    def __init__(self, nq: int, nv: int, frames: Sequence[str]) -> None:
+        o = 0
+        self.nq, self.nv = nq, nv
+        for name, n in (("q", nq), ("v", nv), ("M", nv * nv), ("h", nv), ("g", nv)):
+            setattr(self, name, slice(o, o + n))
+            o += n
+        for name, n in (("com", 3), ("com_vel", 3), ("com_drift", 3), ("J_com", 3 * nv)):
+            setattr(self, name, slice(o, o + n))
+            o += n
+        self.frame_size = 12 + 6 * nv + 6
+        self.frames = {name: o + i * self.frame_size for i, name in enumerate(frames)}
+        self.size = o + len(self.frames) * self.frame_size
+
+
+class _Frames(Mapping):
+    """The tracked frames of a State by name, each `FrameState` built on first access
+    (it refers to the State's buffer, not the State: no reference cycle)."""
+
+    __slots__ = ("_buf", "_layout", "_made", "_v")
+
+    def __init__(self, buf: np.ndarray, layout: StateLayout, v: np.ndarray) -> None:
+        self._buf, self._layout, self._v, self._made = buf, layout, v, {}
+
+    def __getitem__(self, name: str) -> FrameState:
+        f = self._made.get(name)
+        if f is None:
+            o = self._layout.frames[name]  # KeyError for an untracked name
+            buf, nv = self._buf, self._layout.nv
+            f = self._made[name] = FrameState(
+                buf[o : o + 3],
+                buf[o + 3 : o + 12].reshape(3, 3),
+                buf[o + 12 : o + 12 + 6 * nv].reshape(6, nv),
+                buf[o + 12 + 6 * nv : o + 18 + 6 * nv],
+                self._v,
+            )
+        return f
+
+    def __iter__(self):
+        return iter(self._layout.frames)
+
+    def __len__(self) -> int:
+        return len(self._layout.frames)
+
+
+def _view(name: str, shape: Callable[[StateLayout], tuple[int, ...]] | None = None):
+    """A State attribute: a view of its buffer (module docstring), built on first access."""
+
+    def get(self: State) -> np.ndarray:
+        lay = self.layout
+        view = self.buf[getattr(lay, name)]
+        return view if shape is None else view.reshape(shape(lay))
+
+    get.__name__ = name
+    return functools.cached_property(get)
+
+
+class State:
+    """Everything computed once per control tick (read-only by convention).
+
+    The numbers live in one float64 buffer `buf` (what the compiled kernels read; its
+    layout `StateLayout`), filled by `RobotModel.update`; the attributes below are
+    views of it, built on first access. Derived quantities (M^-1, force maps, the
+    closed-chain terms of `wbc.reduced`) are computed on first use and cached on the
+    State, so mutating a field would make them stale: build a new State with
+    `RobotModel.update` instead.
 
     Attributes:
         t: time [s]; q, v: configuration and velocity.
@@ -191,7 +263,7 @@ class State:
         mass: total mass [kg]; gravity: gravity vector (3,) [m/s^2].
         com, com_vel, com_drift: CoM position [m], velocity [m/s] and Jcom_dot v
             [m/s^2] (3,); J_com: CoM Jacobian (3, nv).
-        frames: tracked frames by name.
+        frames: tracked frames by name (`FrameState`).
         contacts: active contacts (not the base) in stacking order;
         Jc: stacked contact Jacobian (rows = the contacts' axes) (k, nv);
         contact_drift: Jc_dot v (k,) [m/s^2].
@@ -203,47 +275,98 @@ class State:
             lambda, force maps), shared by every State with the same contacts.
     """
 
-    t: float
-    q: np.ndarray
-    v: np.ndarray
-    M: np.ndarray
-    h: np.ndarray
-    g: np.ndarray
-    mass: float
-    gravity: np.ndarray
-    com: np.ndarray
-    com_vel: np.ndarray
-    com_drift: np.ndarray
-    J_com: np.ndarray
-    frames: dict[str, FrameState]
-    contacts: tuple[Contact, ...]
-    Jc: np.ndarray
-    contact_drift: np.ndarray
-    actuation: np.ndarray
-    base_contact: Contact | None = None
-    info: dict = field(default_factory=dict)
-    contact_set: ContactSet | None = field(default=None, repr=False)
-    _cache: dict = field(default_factory=dict, repr=False)
+    def __init__(
+        self,
+        t: float,
+        buf: np.ndarray,
+        robot: RobotModel,
+        contact_set: ContactSet,
+        info: dict | None = None,
+    ) -> None:
+        self.t, self.buf, self.robot, self.contact_set = t, buf, robot, contact_set
+        self.layout = robot.layout
+        self.info = {} if info is None else info
+        self._cache: dict = {}
+
+    q = _view("q")
+    v = _view("v")
+    M = _view("M", lambda lay: (lay.nv, lay.nv))
+    h = _view("h")
+    g = _view("g")
+    com = _view("com")
+    com_vel = _view("com_vel")
+    com_drift = _view("com_drift")
+    J_com = _view("J_com", lambda lay: (3, lay.nv))
+
+    @functools.cached_property
+    def frames(self) -> Mapping[str, FrameState]:
+        """Tracked frames by name (each built on first access)."""
+        return _Frames(self.buf, self.layout, self.v)
+
+    @property
+    def mass(self) -> float:
+        """Total mass [kg]."""
+        return self.robot.mass
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity (3,) [m/s^2]."""
+        return self.robot.gravity
+
+    @property
+    def actuation(self) -> np.ndarray:
+        """S (nv, na)."""
+        return self.robot.actuation
+
+    @property
+    def base_contact(self) -> Contact | None:
+        """The contact through the fixed base, or None."""
+        return self.robot.base_contact
+
+    @property
+    def contacts(self) -> tuple[Contact, ...]:
+        """The active contacts (not the base), in stacking order."""
+        return self.contact_set.contacts
+
+    @functools.cached_property
+    def Jc(self) -> np.ndarray:
+        """Stacked contact Jacobian (k, nv)."""
+        return self._contact_rows(0)
+
+    @functools.cached_property
+    def contact_drift(self) -> np.ndarray:
+        """Jc_dot v (k,) [m/s^2]."""
+        return self._contact_rows(1)
+
+    def _contact_rows(self, which: int) -> np.ndarray:
+        cs = self.contact_set
+        if not cs.k:
+            return self.robot._no_contact[which]
+        parts = []
+        for name, sel in zip(cs.names, cs.selectors, strict=True):
+            f = self.frames[name]
+            parts.append((f.J if which == 0 else f.drift)[sel])
+        return parts[0] if cs.single else np.concatenate(parts)
 
     @property
     def nv(self) -> int:
         """Number of velocity coordinates."""
-        return self.v.shape[0]
+        return self.layout.nv
 
     @property
     def na(self) -> int:
         """Number of actuated torques (columns of `actuation`)."""
-        return self.actuation.shape[1]
+        return self.robot.actuation.shape[1]
 
     @property
     def nk(self) -> int:
         """Number of active contact force components (rows of Jc)."""
-        return self.Jc.shape[0]
+        return self.contact_set.k
 
     @property
     def nx(self) -> int:
         """Size of the decision vector x = [qdd; tau; lambda]."""
-        return self.v.shape[0] + self.actuation.shape[1] + self.Jc.shape[0]
+        return self.layout.nv + self.robot.actuation.shape[1] + self.contact_set.k
 
     def memo(self, key: str, compute: Callable[[State], Any]) -> Any:
         """`compute(self)`, evaluated at most once per State (for derived quantities)."""
@@ -258,7 +381,7 @@ class State:
         try:
             return self.frames[name]
         except KeyError:
-            raise UnknownNameError("frame", name, list(self.frames)) from None
+            raise UnknownNameError("frame", name, list(self.layout.frames)) from None
 
     @property
     def Minv(self) -> np.ndarray:
@@ -272,8 +395,9 @@ class State:
     @property
     def contact_names(self) -> tuple[str, ...]:
         """Names of the contacts with a force: the active ones, then the base contact."""
-        names = tuple(c.frame for c in self.contacts)
-        return names if self.base_contact is None else (*names, self.base_contact.frame)
+        names = self.contact_set.names
+        base = self.robot.base_contact
+        return names if base is None else (*names, base.frame)
 
     def force_map(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """The force of contact `name` as an affine function of x: F = A x + b.
@@ -298,6 +422,9 @@ class State:
             A, b = self.force_map(self.base_contact.frame)
             forces[self.base_contact.frame] = A @ x + b
         return forces
+
+    def __repr__(self) -> str:
+        return f"State(t={self.t}, q={self.q.tolist()}, contacts={self.contact_set.names})"
 
 
 def _inverse_inertia(state: State) -> np.ndarray:
@@ -382,23 +509,20 @@ class RobotModel:
         checks.readonly(self.actuation)
         self._contact_sets: dict[tuple[str, ...], ContactSet] = {}
         self._no_contact = (checks.readonly(np.zeros((0, self.nv))), checks.readonly(np.zeros(0)))
-        # pinocchio >= 4 returns the full symmetric M; older bindings only the upper
-        # triangle. Checked once here, so update() pays nothing when M is full.
-        pin.crba(
-            model, self.data, pin.randomConfiguration(model, -np.ones(self.nq), np.ones(self.nq))
-        )
-        self._lower = (
-            None if np.array_equal(self.data.M, self.data.M.T) else np.tril_indices(self.nv, -1)
-        )
-        # Views into `data` (pinocchio writes in place), fetched once: each attribute
-        # access on Data costs ~0.2 us, a copy of a view ~0.1 us.
-        d = self.data
-        self._views = (d.M, d.nle, d.g, d.com[0], d.vcom[0], d.acom[0], d.Jcom)
-        # oMf's translation and rotation are views that pinocchio updates in place
-        self._frame_items = tuple(
-            (name, fid, d.oMf[fid].translation, d.oMf[fid].rotation)
-            for name, fid in zip(names, self._frame_ids, strict=True)
-        )
+        self.layout = StateLayout(self.nq, self.nv, names)
+        compiled.load()
+        from wbc.kernels.state import gather
+
+        self._gather = gather
+        self._q_shape, self._v_shape = (self.nq,), (self.nv,)
+        self._last_contacts: tuple = (None, None)  # (names as passed, their ContactSet)
+        self._gather_table = _gather_table(model, self.data, self._frame_ids)
+
+    def _contact_set(self, names: Sequence[str]) -> ContactSet:
+        cs = self.contact_set(names)
+        if type(names) is tuple:  # immutable: the same object means the same contacts
+            self._last_contacts = (names, cs)
+        return cs
 
     def contact_set(self, names: Sequence[str]) -> ContactSet:
         """The cached description of the active contacts `names` (validated once)."""
@@ -423,10 +547,7 @@ class RobotModel:
 
     @staticmethod
     def _vector(name: str, x: object, n: int) -> np.ndarray:
-        # Fast path for what a control loop passes (a float64 array of the right shape);
-        # its finiteness is checked on the dynamics (`update`), one check for q and v.
-        if type(x) is np.ndarray and x.dtype is _F64 and x.shape == (n,):
-            return x.copy()
+        # finiteness is checked on the dynamics (`update`), one check for q and v
         return np.array(checks.array(name, x, (n,)))
 
     def update(
@@ -445,51 +566,73 @@ class RobotModel:
             t: time [s], carried for time-dependent tasks.
             info: free-form data passed to tasks (e.g. gait phase).
         """
-        q = self._vector("q", q, self.nq)
-        v = self._vector("v", v, self.nv)
-        cs = self.contact_set(contacts)
-        model, data = self.model, self.data
-        # One sweep: M, nle, g, joint Jacobians, CoM, and data.a at qdd = 0 (so the
-        # frames' classical accelerations below are Jdot v).
-        pin.computeAllTerms(model, data, q, v)
-        M, nle, g, com, vcom, acom, Jcom = self._views
+        # fast paths for what a control loop passes: float64 arrays, the same contacts
+        if type(q) is not np.ndarray or q.dtype is not _F64 or q.shape != self._q_shape:
+            q = self._vector("q", q, self.nq)
+        if type(v) is not np.ndarray or v.dtype is not _F64 or v.shape != self._v_shape:
+            v = self._vector("v", v, self.nv)
+        last = self._last_contacts
+        cs = last[1] if contacts is last[0] else self._contact_set(contacts)
+        # One sweep: M, nle, g, joint placements, Jacobians, velocities, CoM, and data.a
+        # at qdd = 0; the kernel copies them and completes the frames and Jcom_dot v.
+        pin.computeAllTerms(self.model, self.data, q, v)
+        buf = np.empty(self.layout.size)
+        hh = self._gather(buf, q, v, self._gather_table[0])
         # nle = C(q, v) v + g(q) is NaN or inf when an entry of q or v is (or overflows)
-        if not math.isfinite(nle.dot(nle)):
+        if not math.isfinite(hh):
             checks.array("q", q, (self.nq,))
             checks.array("v", v, (self.nv,))
             raise InvalidParameterError(f"the dynamics at q = {q}, v = {v} are not finite")
-        pin.updateFramePlacements(model, data)
-        pin.centerOfMass(model, data, pin.ACCELERATION, False)
-        M = M.copy()
-        if self._lower is not None:
-            M[self._lower] = M.T[self._lower]
-        frames = {}
-        for name, fid, pos, rot in self._frame_items:
-            frames[name] = FrameState(
-                pos.copy(),
-                rot.copy(),
-                pin.getFrameJacobian(model, data, fid, _LWA),
-                # .vector refers to the temporary Motion's memory: copy it
-                pin.getFrameClassicalAcceleration(model, data, fid, _LWA).vector.copy(),
-                v,
-            )
-        if cs.single:
-            f, sel = frames[cs.names[0]], cs.selectors[0]
-            Jc, drift_c = f.J[sel], f.drift[sel]
-        elif cs.k:
-            Jc = np.concatenate(
-                [frames[n].J[s] for n, s in zip(cs.names, cs.selectors, strict=True)]
-            )
-            drift_c = np.concatenate(
-                [frames[n].drift[s] for n, s in zip(cs.names, cs.selectors, strict=True)]
-            )
-        else:
-            Jc, drift_c = self._no_contact
-        # Positional: keyword construction of this 21-field State costs 2x more.
         if type(t) is not float or not math.isfinite(t):
             t = checks.finite("t", t)
-        return State(
-            t, q, v, M, nle.copy(), g.copy(), self.mass, self.gravity,
-            com.copy(), vcom.copy(), acom.copy(), Jcom.copy(), frames, cs.contacts, Jc,
-            drift_c, self.actuation, self.base_contact, {} if info is None else dict(info), cs,
-        )  # fmt: skip
+        return State(t, buf, self, cs, None if info is None else dict(info))
+
+
+def _gather_table(model: pin.Model, data: pin.Data, frame_ids: Sequence[int]) -> tuple:
+    """The int64 address table of `wbc.kernels.state.gather` and the arrays it points to.
+
+    pinocchio's per-joint records (oMi: SE3, v and a: Motion) are contiguous std::vectors;
+    their stride and field order are checked here against pinocchio's own accessors at
+    a random state, so the kernel reads them in place.
+    """
+    from wbc.kernels import memory
+
+    nj, nv = model.njoints, model.nv
+    pin.computeAllTerms(
+        model, data, pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)),
+        np.linspace(-1.0, 1.0, nv),
+    )  # fmt: skip
+    records = []
+    for vec, width, parts in (
+        (data.oMi, 12, lambda x: (x.rotation.T.ravel(), x.translation)),
+        (data.v, 6, lambda x: (x.linear, x.angular)),
+        (data.a, 6, lambda x: (x.linear, x.angular)),
+    ):
+        first = vec[0].rotation if width == 12 else vec[0].linear
+        start = first.__array_interface__["data"][0]
+        block = np.ctypeslib.as_array(
+            ctypes.cast(start, ctypes.POINTER(ctypes.c_double)), shape=(nj * width,)
+        )
+        expected = np.concatenate([np.concatenate(parts(vec[j])) for j in range(nj)])
+        if not np.array_equal(block, expected):
+            raise WbcError("pinocchio's Data layout is not the one wbc's kernels read")
+        records.append(start)
+    spec = np.array([model.nq, nv, nj, len(frame_ids)] + [
+        model.frames[f].parentJoint for f in frame_ids
+    ], dtype=np.int64)  # fmt: skip
+    const = [float(pin.computeTotalMass(model))]
+    for j in range(nj):
+        const += [model.inertias[j].mass, *model.inertias[j].lever]
+    for f in frame_ids:
+        fr = model.frames[f]
+        mask = np.zeros(nv)
+        for j in model.supports[fr.parentJoint]:
+            if j > 0:
+                mask[model.idx_vs[j] : model.idx_vs[j] + model.nvs[j]] = 1.0
+        const += [*fr.placement.translation, *fr.placement.rotation.ravel(), *mask]
+    const = np.array(const)
+    d = data
+    arrays = (d.M, d.nle, d.g, d.com[0], d.vcom[0], d.Jcom, d.J)
+    tab = np.array([memory.address(x) for x in arrays] + records
+                   + [memory.address(spec), memory.address(const)], dtype=np.int64)  # fmt: skip
+    return tab, arrays, spec, const

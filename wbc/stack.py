@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from wbc import checks
+from wbc import checks, program
 from wbc.constraints import Constraint, build_constraint
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.model import State
@@ -130,11 +130,11 @@ class _Layout:
     An acceleration task that overrides `Task.compute` (its own references) gets zero
     gains here, and its acc_ref / force_ref enter as the feed-forward terms."""
 
-    __slots__ = ("acc", "epoch", "fkd", "fkp", "force_pd", "kd", "kp", "levels", "m")
-    __slots__ += ("row_weights", "torque")
+    __slots__ = ("acc", "epoch", "fkd", "fkp", "force_pd", "groups", "kd", "kp", "levels", "m")
+    __slots__ += ("prepare", "python", "robot", "row_weights", "torque")
 
-    def __init__(self, levels: list[tuple[Level, list[bool]]], epoch: int) -> None:
-        self.epoch = epoch
+    def __init__(self, levels: list[tuple[Level, list[bool]]], epoch: int, robot) -> None:
+        self.epoch, self.robot = epoch, robot
         self.acc: list[tuple[Task, slice, bool]] = []  # (task, rows, custom), row order
         self.torque: list[tuple[Task, float, int]] = []  # (task, weight, level position)
         # per level: (level, rows, active tasks, their weights, its indices in torque)
@@ -164,6 +164,13 @@ class _Layout:
                 mine = [i for i, (_, _, j) in enumerate(self.torque) if j == k]
                 self.levels.append((lev, slice(start, m), tasks, weights, mine))
         self.m = m
+        self.groups, self.python = program.build_groups(self.acc, robot)
+        # tasks with a per-tick hook (`Task.kernel_prepare` overridden)
+        self.prepare = tuple(
+            t.kernel_prepare
+            for t, _, custom in self.acc
+            if not custom and type(t).kernel_prepare is not Task.kernel_prepare
+        )
 
         def cat(parts: list) -> np.ndarray:
             return checks.readonly(np.concatenate(parts) if m else np.zeros(0))
@@ -184,54 +191,49 @@ def _linearize(task: Task, custom: bool, state: State) -> tuple:
     return e, J, bias, task.feedforward(state)
 
 
-def _check_shapes(acc: list, es: tuple, Js: tuple, biases: tuple, nv: int) -> None:
-    """Raise InvalidParameterError naming the task whose (e, J, bias) shapes are wrong."""
-    for (task, _, _), e, J, bias in zip(acc, es, Js, biases, strict=True):
-        k = task.dim
-        if J.shape != (k, nv) or e.shape != (k,) or bias.shape != (k,):
-            raise InvalidParameterError(
-                f"task {task.name!r} (dim {k}) returned e {e.shape}, J {J.shape}, "
-                f"bias {bias.shape}; expected ({k},), ({k}, {nv}), ({k},)"
-            )
-
-
 class StackEquations:
     """Every active task of a stack linearized at one State (what solvers consume).
 
-    The acceleration tasks of all levels are stacked, highest level first, into one
-    set of rows; the PD laws of `wbc.task` are evaluated for all rows at once, on first
-    access:
+    The acceleration tasks of all levels are stacked, highest level first, into the
+    rows R = [J | e | bias | a_ff | f_ff | v_d] of `wbc.program`; the PD laws of
+    `wbc.task` are evaluated for all rows at once, on first access:
 
-        acc_ref = a_ff - Kp e - Kd J v,    force_ref = f_ff - Kp_f e - Kd_f J v.
+        acc_ref = a_ff - Kp e - Kd (J v - v_d),  force_ref = f_ff - Kp_f e - Kd_f (J v - v_d).
 
     Attributes:
-        J (m, nv), bias (m,), error (m,): the stacked acceleration tasks.
+        R: the stacked rows (m, nv + 5) (the compiled solvers read it whole).
+        J (m, nv), bias (m,), error (m,): views of R.
         row_weights: stack weight x row weights per row (m,), or one float if uniform.
         torque: the torque-space tasks as (equation, stack weight, row weights).
         levels: the non-empty levels (`LevelEquations` views), highest first; iterating
             over a StackEquations iterates over them.
     """
 
-    __slots__ = ("J", "_Jv", "_acc_ref", "_equations", "_ff", "_force_ref", "_lay", "_v", "bias")
-    __slots__ += ("error", "row_weights", "torque")
+    __slots__ = ("R", "_acc_ref", "_edot", "_equations", "_force_ref", "_lay", "_v")
+    __slots__ += ("row_weights", "torque")
 
-    def __init__(
-        self,
-        lay: _Layout,
-        v: np.ndarray,
-        J: np.ndarray,
-        bias: np.ndarray,
-        error: np.ndarray,
-        ff: list,
-        torque: list,
-    ) -> None:
-        self._lay, self._v, self.J, self.bias, self.error = lay, v, J, bias, error
-        self._acc_ref = self._force_ref = self._equations = self._Jv = None
-        self._ff = ff
+    def __init__(self, lay: _Layout, v: np.ndarray, R: np.ndarray, torque: list) -> None:
+        self._lay, self._v, self.R = lay, v, R
+        self._acc_ref = self._force_ref = self._equations = self._edot = None
         self.row_weights = lay.row_weights
         self.torque = [
             (eq, w, task.weights) for (task, w, _), eq in zip(lay.torque, torque, strict=True)
         ]
+
+    @property
+    def J(self) -> np.ndarray:
+        """Stacked task Jacobian (m, nv) (a view of R)."""
+        return self.R[:, : self._v.shape[0]]
+
+    @property
+    def error(self) -> np.ndarray:
+        """Stacked task errors e (m,)."""
+        return self.R[:, self._v.shape[0] + program.E]
+
+    @property
+    def bias(self) -> np.ndarray:
+        """Stacked Jdot v (m,)."""
+        return self.R[:, self._v.shape[0] + program.BIAS]
 
     @property
     def levels(self) -> list[LevelEquations]:
@@ -250,33 +252,29 @@ class StackEquations:
             for lev, rows, tasks, weights, mine in self._lay.levels
         ]  # fmt: skip
 
-    def _edot(self) -> np.ndarray:
-        """Task rates J v (m,), computed once for both references."""
-        if self._Jv is None:
-            self._Jv = self.J.dot(self._v)
-        return self._Jv
-
-    def _feedforward(self, i: int) -> np.ndarray:
-        ff = self._ff
-        if len(ff) == 1:
-            return ff[0][i]
-        return np.concatenate([f[i] for f in ff]) if ff else np.zeros(0)
+    def _rate_error(self) -> np.ndarray:
+        """J v - v_d (m,), computed once for both references."""
+        if self._edot is None:
+            nv = self._v.shape[0]
+            self._edot = self.J.dot(self._v) - self.R[:, nv + program.V_D]
+        return self._edot
 
     @property
     def acc_ref(self) -> np.ndarray:
-        """Desired accelerations a_ff - Kp e - Kd J v of every row (m,)."""
+        """Desired accelerations a_ff - Kp e - Kd (J v - v_d) of every row (m,)."""
         if self._acc_ref is None:
-            lay = self._lay
-            self._acc_ref = self._feedforward(0) - lay.kp * self.error - lay.kd * self._edot()
+            lay, nv = self._lay, self._v.shape[0]
+            a_ff = self.R[:, nv + program.A_FF]
+            self._acc_ref = a_ff - lay.kp * self.error - lay.kd * self._rate_error()
         return self._acc_ref
 
     @property
     def force_ref(self) -> np.ndarray:
-        """Desired task forces f_ff - Kp_f e - Kd_f J v of every row (m,)."""
+        """Desired task forces f_ff - Kp_f e - Kd_f (J v - v_d) of every row (m,)."""
         if self._force_ref is None:
-            lay, f = self._lay, self._feedforward(1)
+            lay, f = self._lay, self.R[:, self._v.shape[0] + program.F_FF]
             if lay.force_pd:
-                f = f - lay.fkp * self.error - lay.fkd * self._edot()
+                f = f - lay.fkp * self.error - lay.fkd * self._rate_error()
             self._force_ref = f
         return self._force_ref
 
@@ -285,10 +283,9 @@ class StackEquations:
         """One TaskEquation per active task (acceleration tasks as views), for diagnostics."""
         if self._equations is None:
             acc, force = self.acc_ref, self.force_ref
+            J, bias, error = self.J, self.bias, self.error
             eqs = {
-                task.name: TaskEquation(
-                    task.name, self.J[sl], self.bias[sl], acc[sl], force[sl], self.error[sl]
-                )
+                task.name: TaskEquation(task.name, J[sl], bias[sl], acc[sl], force[sl], error[sl])
                 for task, sl, _ in self._lay.acc
             }
             eqs.update({eq.name: eq for eq, _, _ in self.torque})
@@ -303,9 +300,6 @@ class StackEquations:
 
     def __getitem__(self, i: int) -> LevelEquations:
         return self.levels[i]
-
-
-_EMPTY = checks.readonly(np.zeros(0))
 
 
 class Stack:
@@ -420,28 +414,23 @@ class Stack:
         toggling = self._toggling
         mask = tuple(t.is_active(state) for t in toggling) if toggling else ()
         lay = self._layouts.get(mask)
-        if lay is None or lay.epoch != _EPOCH[0]:
+        if lay is None or lay.epoch != _EPOCH[0] or lay.robot is not state.robot:
             lay = self._layouts[mask] = self._layout(state, mask)
-        acc = lay.acc
-        if not acc:  # torque-space tasks only: no acceleration rows
-            e, bias, J, ff = _EMPTY, _EMPTY, np.zeros((0, state.nv)), []
-        elif len(acc) == 1:
-            e, J, bias, f = _linearize(acc[0][0], acc[0][2], state)
-            ff = [f]
-        else:  # one concatenation per array: 3 calls instead of 3 per task
-            parts = [_linearize(t, custom, state) for t, _, custom in acc]
-            es, Js, biases, ff = zip(*parts, strict=True)
-            e, J, bias = np.concatenate(es), np.concatenate(Js), np.concatenate(biases)
-            m = lay.m
-            if J.shape != (m, state.nv) or e.shape != (m,) or bias.shape != (m,):
-                _check_shapes(acc, es, Js, biases, state.nv)
+        for prepare in lay.prepare:
+            prepare(state)
+        R = np.empty((lay.m, state.nv + program.EXTRA))
+        buf = state.buf
+        for group in lay.groups:
+            group.kernel(buf, R, group.table)
+        if lay.python:
+            program.fill_python(R, lay.python, state, _linearize)
         torque = [task.compute(state) for task, _, _ in lay.torque]
-        return StackEquations(lay, state.v, J, bias, e, ff, torque)
+        return StackEquations(lay, state.v, R, torque)
 
     def _layout(self, state: State, mask: tuple[bool, ...]) -> _Layout:
         on = dict(zip(self._toggling, mask, strict=True))
         levels = [(lev, [on.get(t, True) for t in lev.tasks]) for lev in self._sorted]
-        return _Layout(levels, _EPOCH[0])
+        return _Layout(levels, _EPOCH[0], state.robot)
 
     def describe(self) -> list[dict[str, Any]]:
         """One dict per task (level, name, type, weight, projected) and per constraint."""

@@ -16,11 +16,19 @@ Their per-row `weights` (the diagonal of W) and `acc_ref` (tau_d) define the wei
 norm ``(J tau - acc_ref)^T diag(weights) (J tau - acc_ref)``: the torque cost of the
 QP solvers and the W, tau_d of the eq. (27) distribution in `fl` and `nullspace`.
 Any task may set `weights` (None = all rows weigh 1); the stack's weight multiplies it.
+
+Compiled rows. A task type may bring a compiled row kernel (`Task.row_kernel`, see
+`wbc.program`): the stack then evaluates all its tasks of that type in one call per
+tick, from the State's buffer, into the stacked rows ``[J | e | bias | a_ff | f_ff |
+v_d]`` (v_d: the target rate; the law is ``acc_ref = a_ff - Kp e - Kd (J v - v_d)``,
+``force_ref = f_ff - Kp_f e - Kd_f (J v - v_d)``). A task without one is evaluated by
+its Python `residual` and `feedforward`, with the same result.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -151,6 +159,9 @@ class Task(ABC):
 
     space = "acceleration"
     _weights: np.ndarray | None = None
+    #: the compiled row kernel of the task's type, "module:function" (`wbc.program`),
+    #: or None (rows from `residual` and `feedforward`)
+    row_kernel: str | None = None
     kp, kd, force_kp, force_kd = _Gain(), _Gain(), _Gain(), _Gain()
 
     def __init__(
@@ -189,6 +200,21 @@ class Task(ABC):
     def feedforward(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Feed-forward task acceleration and force (k,), zero by default."""
         return self._zero, self._zero
+
+    def kernel_spec(self, robot) -> tuple[int, Sequence[int], np.ndarray] | None:
+        """(kind, int parameters, constant floats) of this task for `row_kernel` on
+        `robot` (a `RobotModel`), or None when this configuration is evaluated in
+        Python; with `row_kernel` only (`wbc.program`)."""
+        raise NotImplementedError(f"{type(self).__name__} has no row kernel")
+
+    #: float64 parameters the row kernel reads each tick (targets...), kept current in
+    #: place by the task's setters (their address must not change); with `row_kernel`
+    kernel_params: np.ndarray
+
+    def kernel_prepare(self, state: State) -> None:
+        """Per-tick hook before the row kernel runs (e.g. to write per-tick inputs from
+        `State.info` into `kernel_params`); nothing by default."""
+        return None
 
     def is_active(self, state: State) -> bool:
         """Whether the task takes part at this tick (e.g. singularity avoidance)."""

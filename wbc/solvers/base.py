@@ -20,6 +20,7 @@ from scipy.linalg import lapack
 from wbc import checks
 from wbc.constraints import Constraint, Rows, stack_rows, violation
 from wbc.exceptions import NoSolutionFound, SingularStackError
+from wbc.kernels import memory
 from wbc.model import State
 from wbc.registry import TypeRegistry
 from wbc.stack import Stack, StackEquations
@@ -145,6 +146,49 @@ class Solver(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
+
+
+_NO_ARRAY = checks.readonly(np.zeros(1))
+
+
+class KernelTables:
+    """The int64 table of the `fl` and `nullspace` kernels per (layout, active contacts,
+    W, tau_d), kept with the arrays it points to (their addresses are in it):
+
+        nq, nv, k, contacts, W kind (0: identity, 1: diagonal, 2: full), Kp, Kd,
+        contact table, W, tau_d, Kp_f, Kd_f, levels, level table (start, stop, projected)
+    """
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple, tuple] = {}
+        self._last: tuple = (None, None, None, None, None)
+
+    def __call__(
+        self, eqs: StackEquations, state: State, W: np.ndarray | None, tau_d: np.ndarray | None
+    ) -> np.ndarray:
+        lay, cs = eqs._lay, state.contact_set
+        last = self._last  # the common case: the same as the last tick
+        if last[0] is lay and last[1] is cs and last[2] is W and last[3] is tau_d:
+            return last[4]
+        key = (id(lay), id(cs), id(W), id(tau_d))
+        hit = self._cache.get(key)
+        if hit is None:
+            if len(self._cache) >= 64:  # layouts or W rebuilt often: start again
+                self._cache.clear()
+            kind = 0 if W is None else (1 if W.ndim == 1 else 2)
+            Wa = _NO_ARRAY if W is None else np.ascontiguousarray(W, dtype=float)
+            td = _NO_ARRAY if tau_d is None else np.ascontiguousarray(tau_d, dtype=float)
+            levels = np.array(
+                [(rows.start, rows.stop, lev.projected) for lev, rows, *_ in lay.levels],
+                dtype=np.int64,
+            ).reshape(-1, 3)
+            arrays = (lay.kp, lay.kd, cs.kernel_table, Wa, td, lay.fkp, lay.fkd)
+            head = [state.layout.nq, state.nv, cs.k, len(cs.contacts), kind]
+            addr = [memory.address(a) for a in arrays]
+            tab = np.array([*head, *addr, len(levels), memory.address(levels)], dtype=np.int64)
+            hit = self._cache[key] = (tab, (lay, cs, W, tau_d, arrays, levels))
+        self._last = (lay, cs, W, tau_d, hit[0])
+        return hit[0]
 
 
 #: a task equation with its stack weight and row weights

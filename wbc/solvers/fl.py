@@ -15,13 +15,12 @@ Constraints are not enforced (`Solution.violation` reports them).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
 
-from wbc import checks
+from wbc import compiled
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.model import State
-from wbc.reduced import distribute_torques
 from wbc.solvers.base import (
+    KernelTables,
     Solution,
     Solver,
     make_solution,
@@ -29,8 +28,6 @@ from wbc.solvers.base import (
     torque_norm,
 )
 from wbc.stack import Stack, StackEquations
-
-_NO_FORCE = checks.readonly(np.zeros(0))
 
 
 @register_solver("fl")
@@ -44,36 +41,33 @@ class FeedbackLinearization(Solver):
 
     def __init__(self, rcond: float = 1e-10) -> None:
         self.rcond = float(rcond)
+        self._tables = KernelTables()
+        self._kernel = compiled.kernel("wbc.kernels.fl:fl_tick")
 
     def _solve(self, stack: Stack, state: State) -> Solution:
-        nv = state.nv
+        nv, k = state.nv, state.nk
         if state.na != nv:
             raise InvalidParameterError(
                 f"fl needs full actuation (na = nv = {nv}), got na = {state.na}"
             )
         eqs = stack.compute(state)
-        J, rhs = eqs.J, eqs.acc_ref - eqs.bias
-        if state.nk:
-            J = np.concatenate((J, state.Jc))
-            rhs = np.concatenate((rhs, -state.contact_drift))
-        if J.shape[0] != nv:
+        if eqs.R.shape[0] + k != nv:
             raise SingularStackError(
-                f"fl needs a square stack: {self._rows(eqs, state)} = {J.shape[0]} rows "
-                f"for nv = {nv}"
+                f"fl needs a square stack: {self._rows(eqs, state)} = {eqs.R.shape[0] + k} "
+                f"rows for nv = {nv}"
             )
-        lu, _, qdd, info = lapack.dgesv(J, rhs)
-        pivots = [abs(p) for p in lu.diagonal().tolist()]  # Python min/max: 5x faster here
-        if info != 0 or min(pivots) <= self.rcond * max(pivots):
+        W, tau_d = torque_norm(eqs.torque, nv) if k else (None, None)
+        x = np.empty(2 * nv + k)
+        status = self._kernel(state.buf, eqs.R, self._tables(eqs, state, W, tau_d), self.rcond, x)
+        if status == 1:  # wbc.kernels.fl.SINGULAR
+            J = np.concatenate((eqs.J, state.Jc))
             raise SingularStackError(
                 f"fl stack is singular: {self._rows(eqs, state)} has rank "
                 f"{np.linalg.matrix_rank(J)} < {nv}"
             )
-        r = state.M.dot(qdd) + state.h
-        if state.nk:
-            tau, lam = distribute_torques(state, r, *torque_norm(eqs.torque, nv))
-        else:
-            tau, lam = r, _NO_FORCE
-        return make_solution(self.name, stack, state, eqs, np.concatenate((qdd, tau, lam)))
+        if status != 0:
+            raise SingularStackError("Jc W Jc^T of the eq. (27) distribution is singular")
+        return make_solution(self.name, stack, state, eqs, x)
 
     @staticmethod
     def _rows(eqs: StackEquations, state: State) -> str:

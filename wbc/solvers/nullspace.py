@@ -28,10 +28,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from wbc import compiled
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.model import State
-from wbc.reduced import contact_dynamics, distribute_torques, forward_dynamics, project
+from wbc.reduced import contact_dynamics, forward_dynamics
 from wbc.solvers.base import (
+    KernelTables,
     Solution,
     Solver,
     make_solution,
@@ -54,6 +56,8 @@ class NullspaceProjection(Solver):
         if not damping >= 0.0:
             raise InvalidParameterError(f"damping must be >= 0, got {damping!r}")
         self.damping = float(damping)
+        self._tables = KernelTables()
+        self._kernel = compiled.kernel("wbc.kernels.nullspace:nullspace_tick")
 
     def _solve(self, stack: Stack, state: State) -> Solution:
         if state.na != state.nv:
@@ -61,33 +65,32 @@ class NullspaceProjection(Solver):
                 f"nullspace needs full actuation (na = nv = {state.nv}), got na = {state.na}"
             )
         eqs = stack.compute(state)
-        Mc_inv = contact_dynamics(state).Mc_inv
-        tau = np.zeros(state.nv)
-        force = eqs.force_ref
-        J_higher: np.ndarray | None = None  # stacked Jacobian of the projected levels so far
-        for lev in eqs:
-            rows = lev.rows
-            if rows.stop == rows.start:
-                continue
-            J = eqs.J[rows]
-            t = J.T.dot(force[rows])
-            if lev.projected:
-                if J_higher is not None:
-                    try:
-                        t = project(J_higher, Mc_inv, t, self.damping)
-                    except SingularStackError as exc:
-                        raise SingularStackError(
-                            f"nullspace: the levels above level {lev.index} are singular "
-                            f"({J_higher.shape[0]} rows): {exc}"
-                        ) from None
-                # the projected levels so far (not always a contiguous block of rows)
-                J_higher = J if J_higher is None else np.concatenate((J_higher, J))
-            tau += t
-        if state.nk:
-            tau, _ = distribute_torques(state, tau, *torque_norm(eqs.torque, state.nv))
+        nv = state.nv
+        W, tau_d = torque_norm(eqs.torque, nv) if state.nk else (None, None)
+        tau = np.empty(nv)
+        status = self._kernel(
+            state.buf, eqs.R, self._tables(eqs, state, W, tau_d), self.damping, tau
+        )
+        if status:
+            self._raise(status, eqs, state)
 
         def motion() -> np.ndarray:  # qdd and lambda the torques produce, on first access
             qdd, lam = forward_dynamics(state, tau)
             return np.concatenate((qdd, tau, lam))
 
         return make_solution(self.name, stack, state, eqs, motion, tau=tau)
+
+    @staticmethod
+    def _raise(status: int, eqs, state: State) -> None:
+        """The typed error of a kernel status (`wbc.kernels.nullspace`)."""
+        if status > 0:
+            levels = eqs._lay.levels
+            above = sum(rows.stop - rows.start for lev, rows, *_ in levels[: status - 1]
+                        if lev.projected)  # fmt: skip
+            raise SingularStackError(
+                f"nullspace: the levels above level {levels[status - 1][0].index} are "
+                f"singular ({above} rows): J M^-1 J^T is singular or not positive definite"
+            )
+        if status == -1:
+            contact_dynamics(state)  # raises the error naming M or Jc M^-1 Jc^T
+        raise SingularStackError("Jc W Jc^T of the eq. (27) distribution is singular")

@@ -1,0 +1,103 @@
+"""Compiled task rows (`wbc.tasks.kernels`) equal the tasks' Python `compute` on real states.
+
+`Task.compute` (residual + feedforward + the PD law, in numpy) is the oracle of each
+task type's row kernel: `Stack.compute` evaluates the same task through its kernel.
+Every target combination (none, position, rate, acceleration) and both robots (the
+planar biped and pinocchio's 3-D floating-base humanoid) are covered.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbc import program
+from wbc.model import RobotModel
+from wbc.sim.biped import FRAMES, build_model
+from wbc.stack import Stack
+from wbc.tasks.generic import ComTask, FrameTask, OrientationTask, PostureTask
+
+RNG = np.random.default_rng(11)
+
+
+def _biped():
+    robot = RobotModel(build_model(), frames=FRAMES)
+    q = np.array([1.4, 0.4, 2.9, -0.4, -0.23]) + RNG.uniform(-0.3, 0.3, 5)
+    return robot, q, RNG.uniform(-1.5, 1.5, 5)
+
+
+def _humanoid():
+    model = pin.buildSampleModelHumanoid()
+    robot = RobotModel(model, frames=("rarm_effector_body", "chest2_body"))
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    return robot, q, RNG.uniform(-1.0, 1.0, model.nv)
+
+
+def _tasks(robot):
+    frame = robot.frame_names[-1]
+    gains = {"kp": 30.0, "kd": 7.0, "force_kp": 300.0, "force_kd": 20.0}
+    yield ComTask("com", axes=(0, 2), gravity_compensation=True, **gains)
+    yield ComTask("com3", axes=(0, 1, 2), **gains)
+    yield FrameTask("frame", frame=frame, axes=(0, 1, 2), **gains)
+    yield FrameTask("frame_z", frame=frame, axes=(2,), **gains)
+    yield OrientationTask("angle", frame=frame, **gains)
+    yield OrientationTask("angle_tilted", frame=frame, normal=(0.3, -1.0, 0.2), **gains)
+    nv, nq = robot.nv, robot.nq
+    joints = (0, 2, nv - 1)
+    q_idx = tuple(j + nq - nv for j in joints)
+    yield PostureTask("posture", joints=joints, q_indices=q_idx, **gains)
+
+
+@pytest.mark.parametrize("robot_case", [_biped, _humanoid])
+def test_row_kernels_equal_the_python_tasks(robot_case) -> None:
+    robot, q, v = robot_case()
+    state = robot.update(q, v)
+    for task in _tasks(robot):
+        assert type(task).row_kernel is not None
+        k = task.dim
+        for has in itertools.product((False, True), repeat=3):
+            target, rate, acc = (RNG.uniform(-1, 1, k) if h else None for h in has)
+            task.target, task.target_vel, task.target_acc = target, rate, acc
+            stack = Stack().add(task)
+            eqs = stack.compute(state)
+            assert not stack._layouts[()].python, "the kernel path was not taken"
+            ref = task.compute(state)
+            for attr in ("J", "bias", "error", "acc_ref", "force_ref"):
+                np.testing.assert_allclose(
+                    getattr(eqs, attr), getattr(ref, attr), rtol=1e-12, atol=1e-12,
+                    err_msg=f"{task.name} {attr} with targets {has}",
+                )  # fmt: skip
+
+
+class _Shifted(ComTask):
+    """A subclass overriding residual: its rows must come from Python, not the kernel."""
+
+    def residual(self, state):
+        e, J, bias = super().residual(state)
+        return e + 1.0, J, bias
+
+
+def test_a_subclass_overriding_residual_is_evaluated_in_python() -> None:
+    robot, q, v = _biped()
+    state = robot.update(q, v)
+    task = _Shifted("c", axes=(0, 2), kp=2.0, target=[0.0, 0.9])
+    stack = Stack().add(task)
+    eqs = stack.compute(state)
+    assert stack._layouts[()].python and not stack._layouts[()].groups
+    np.testing.assert_allclose(eqs.error, task.compute(state).error, rtol=0, atol=0)
+    np.testing.assert_allclose(eqs.error, state.com[[0, 2]] - [0.0, 0.9] + 1.0)
+
+
+def test_kernel_layout_follows_the_robot() -> None:
+    """A stack used with another robot rebuilds its kernel tables (mass, offsets)."""
+    robot, q, v = _biped()
+    other = RobotModel(build_model(), frames=FRAMES[::-1])
+    task = FrameTask("f", frame="swing_foot", axes=(0, 2), target=[0.1, 0.0])
+    stack = Stack().add(task)
+    for r in (robot, other, robot):
+        s = r.update(q, v)
+        np.testing.assert_allclose(stack.compute(s).error, task.compute(s).error, atol=1e-15)
+    assert program.frame_offset(robot, "swing_foot") != program.frame_offset(other, "swing_foot")

@@ -9,10 +9,10 @@ unprojected level.
 
 from __future__ import annotations
 
+import law_oracle
 import numpy as np
 import pytest
 
-import law_oracle
 from wbc import compiled
 from wbc.exceptions import SingularStackError
 from wbc.model import Contact, RobotModel
@@ -149,7 +149,8 @@ def test_singular_stacks_raise_typed_errors() -> None:
     s = ROBOT.update(STANDING, np.zeros(5))
     twice = Stack().add(ComTask("a", axes=(0, 2))).add(ComTask("b", axes=(0, 2)))
     twice.add(OrientationTask("t", frame="hip"))
-    with pytest.raises(SingularStackError, match=r"singular: a \(2\) \+ b \(2\) \+ t \(1\) has rank \d < 5"):
+    rows = r"a \(2\) \+ b \(2\) \+ t \(1\)"
+    with pytest.raises(SingularStackError, match=rf"singular: {rows} has rank \d < 5"):
         get_solver("fl").solve(twice, s)
     nested = Stack().add(ComTask("a", axes=(0, 2))).add(ComTask("b", axes=(0, 2)), level=1)
     nested.add(OrientationTask("t", frame="hip"), level=2)

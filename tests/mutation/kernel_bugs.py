@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""Planted bugs in the compiled kernels: each must be caught by the oracle tests.
+
+mutmut mutates Python functions it runs; a numba kernel's mutant is a recompile of
+~5-40 s, so the kernels get this short list of realistic single bugs instead, each run
+against the tests that should catch it (by hand, not in CI):
+
+    python tests/mutation/kernel_bugs.py            # every bug, prints killed/SURVIVED
+    python tests/mutation/kernel_bugs.py --list
+
+A bug is applied to the source (one exact, unique string replacement), the tests run
+in a subprocess (the kernel cache is keyed by a digest of the kernel sources, so the
+mutated kernel is compiled afresh, never a stale cached one), and the file is restored
+whatever happens. Exit status 1 if any bug survives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: (file, original text, planted bug, test files that must fail, what the bug is)
+BUGS = [
+    ("wbc/kernels/state.py", "buf[oj + c] = wc[0] + wc[4] * pos[2] - wc[5] * pos[1]",
+     "buf[oj + c] = wc[0] - wc[4] * pos[2] - wc[5] * pos[1]",
+     ["tests/test_state_kernel.py"], "frame Jacobian: sign of one cross-product term"),
+    ("wbc/kernels/state.py", "a0 = al[0] + aw[1] * t[2] - aw[2] * t[1] + w[1] * vt2 - w[2] * vt1",
+     "a0 = al[0] + aw[1] * t[2] - aw[2] * t[1] + w[1] * vt2 + w[2] * vt1",
+     ["tests/test_state_kernel.py"], "classical acceleration: sign of a centripetal term"),
+    ("tasks/kernels.py", "row[nv + 1] = buf[drift + a]", "row[nv + 1] = -buf[drift + a]",
+     ["tests/test_task_kernels.py"], "point task: sign of Jdot v"),
+    ("tasks/kernels.py", "row[nv] = (d + math.pi) % (2.0 * math.pi) - math.pi",
+     "row[nv] = d", ["tests/test_task_kernels.py"], "orientation error not wrapped"),
+    ("wbc/kernels/fl.py", "acc = R[i, nv + 2] - kp[i] * R[i, nv] - kd[i] * (jv - R[i, nv + 4])",
+     "acc = R[i, nv + 2] - kp[i] * R[i, nv] - kd[i] * (jv + R[i, nv + 4])",
+     ["tests/test_law_kernels.py", "tests/test_solver_fixtures.py"], "fl: sign of the target rate"),
+    ("wbc/kernels/contacts.py", "e[j] = r[j] - tau_d[j] if w_kind != 0 else r[j]",
+     "e[j] = r[j] + tau_d[j] if w_kind != 0 else r[j]",
+     ["tests/test_law_kernels.py"], "eq. (27): sign of tau_d"),
+    ("wbc/kernels/nullspace.py", "S[a, c] = s + (damping if a == c else 0.0)",
+     "S[a, c] = s", ["tests/test_law_kernels.py"], "nullspace: damping ignored"),
+    ("wbc/kernels/nullspace.py", "            out[i, j] -= s\n", "            out[i, j] += s\n",
+     ["tests/test_law_kernels.py"], "Mc^-1: sign of the contact correction"),
+    ("wbc/kernels/linalg.py", "    if lo <= rcond * hi:", "    if lo <= rcond / hi:",
+     ["tests/test_law_kernels.py"], "LU pivot test not relative"),
+]
+
+
+def run(bug: tuple) -> bool:
+    """Apply `bug`, run its tests; True when they fail (the bug is killed)."""
+    path, old, new, tests, _ = bug
+    file = ROOT / path
+    source = file.read_text()
+    if source.count(old) != 1:
+        raise SystemExit(f"{path}: the text to replace occurs {source.count(old)} times: {old!r}")
+    try:
+        file.write_text(source.replace(old, new))
+        cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
+        result = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    finally:
+        file.write_text(source)
+    return result.returncode != 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--list", action="store_true", help="list the bugs and exit")
+    args = parser.parse_args()
+    survived = 0
+    for i, bug in enumerate(BUGS):
+        if args.list:
+            print(f"{i:2d} {bug[0]}: {bug[4]}")
+            continue
+        killed = run(bug)
+        survived += not killed
+        print(f"{i:2d} {'killed  ' if killed else 'SURVIVED'} {bug[0]}: {bug[4]}", flush=True)
+    if not args.list:
+        print(f"{len(BUGS) - survived}/{len(BUGS)} killed")
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

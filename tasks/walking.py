@@ -65,7 +65,6 @@ from wbc import checks
 from wbc.constraints import FrictionCone, NormalForce, TorqueLimit
 from wbc.exceptions import InvalidParameterError, SimulationError, UnknownNameError
 from wbc.model import Contact, RobotModel
-from wbc.reduced import forward_dynamics
 from wbc.sim.biped import Biped
 from wbc.sim.biped_model import FRAMES, BipedParams, build_model
 from wbc.sim.clik import initial_state as clik_initial_state
@@ -83,6 +82,7 @@ from wbc.tasks.swing_foot import SwingFootTask
 from wbc.tasks.torque_distribution import TorqueDistributionTask
 from wbc.tasks.trunk import TrunkOrientationTask
 
+_DOUBLE, _SINGLE = ("swing_foot",), ()  # the active contacts of each phase
 #: the registered solvers (`wbc.solvers.available_solvers`), in table order
 SOLVER_NAMES = tuple(available_solvers())
 DISTRIBUTIONS = ("slip", "weighted")
@@ -432,7 +432,6 @@ class WalkingController:
             "sa_swing", foot="swing_foot", knee="swing_knee_frame"
         )
         self.distribution = TorqueDistributionTask()
-        self._biped = Biped(self.biped)
         self.log = ControllerLog(self.slip, max_len=log_length)
         self._mode: Mode | None = None  # the phase of the last tick's stack
         self._leg = 0  # physical stance leg of the last tick's stack (`SimState.stance_leg`)
@@ -580,61 +579,77 @@ class WalkingController:
         """
         t0 = time.perf_counter()
         feet = self.virtual_feet(s)
-        takeoff = s.mode is Mode.DOUBLE and self._length(s.q, feet[0]) >= self.slip.l0
-        if s.mode is Mode.DOUBLE and not takeoff:
-            self._leg = s.stance_leg
-            state, tau, active = self._solve(t, s.q, s.v, Mode.DOUBLE, feet)
-            # the rear foot lets go when the ground would have to pull it
-            takeoff = self._rear_normal_force(state, tau) < self.params.min_normal_force
+        takeoff = False
+        if s.mode is Mode.DOUBLE:
+            state = self.robot.update(s.q, s.v, _DOUBLE, t)
+            takeoff = self._length(state, feet[0]) >= self.slip.l0
+            if not takeoff:
+                self._leg = s.stance_leg
+                tau, active, rear = self._solve_double(state, feet)
+                # the rear foot lets go when the ground would have to pull it
+                takeoff = rear < self.params.min_normal_force
         if takeoff:  # relabelled: the front foot becomes the stance foot, the origin
             s = takeoff_state(s)
         if s.mode is Mode.SINGLE:
             self._leg, feet = s.stance_leg, self.virtual_feet(s)
-            state, tau, active = self._solve(t, s.q, s.v, Mode.SINGLE, feet)
+            state = self.robot.update(s.q, s.v, _SINGLE, t)
+            tau, active = self._solve(state, Mode.SINGLE, feet)[1:]
         self._record(t, state, feet, active, time.perf_counter() - t0)
         return ControlOutput(tau=tau, request_takeoff=takeoff)
 
-    def _solve(self, t: float, q, v, mode: Mode, feet: list[np.ndarray]):
-        """(State, tau, active virtual feet) of the phase's stack at (q, v)."""
-        contacts = ("swing_foot",) if mode is Mode.DOUBLE else ()
-        state = self.robot.update(q, v, contacts=contacts, t=t)
-        x = state.com[[0, 2]]
+    def _solve(self, state, mode: Mode, feet: list[np.ndarray]):
+        """(Solution, tau, active virtual feet) of the phase's stack at `state`."""
+        com = state.com
         # springs push only: a virtual leg longer than l0 carries no force
-        active = [f for f in feet if float(np.linalg.norm(x - f)) < self.slip.l0]
+        l0 = self.slip.l0
+        active = [f for f in feet if math.hypot(com[0] - f[0], com[2] - f[1]) < l0]
         state.info["slip_feet"] = active
         if self._mode is Mode.DOUBLE and mode is Mode.SINGLE:  # a take-off: new swing
             self._start_swing(state)
         self._mode = mode
-        tau = self.solver.solve(self.stacks[mode], state).tau
-        if mode is Mode.DOUBLE and self.params.distribution == "slip" and self._redistributes:
-            tau = self._slip_distribution(state, tau, x, feet[1] if len(feet) > 1 else None)
-        return state, tau, active
+        sol = self.solver.solve(self.stacks[mode], state)
+        return sol, sol.tau, active
 
-    @staticmethod
-    def _rear_normal_force(state, tau: np.ndarray) -> float:
-        """Normal force on the rear (base) foot under tau [N] (`State.force_map`)."""
-        qdd, lam = forward_dynamics(state, tau)
-        forces = state.contact_forces(np.concatenate((qdd, tau, lam)))
-        return float(forces[state.base_contact.frame][-1])  # axes (0, 2): z last
+    def _solve_double(self, state, feet: list[np.ndarray]):
+        """(tau, active virtual feet, the rear foot's normal force [N]) in double support.
 
-    def _slip_distribution(self, state, tau0: np.ndarray, x, front) -> np.ndarray:
+        The rear (base) foot's force follows from the motion and the front foot's force
+        (`State.force_map`): the QP solvers' x holds both (it satisfies the dynamics);
+        for `fl` and `nullspace` they are those of their torques (`Solution.x`), and the
+        "slip" distribution changes the front force only (`_slip_distribution`).
+        """
+        sol, tau, active = self._solve(state, Mode.DOUBLE, feet)
+        x = sol.x
+        if self.params.distribution == "slip" and self._redistributes:
+            front = feet[1] if len(feet) > 1 else None
+            tau, x = self._slip_distribution(state, x, front)
+        A, b = state.force_map(state.base_contact.frame)
+        return tau, active, float(A[-1].dot(x) + b[-1])  # axes (0, 2): z last
+
+    def _slip_distribution(self, state, x: np.ndarray, front) -> tuple[np.ndarray, np.ndarray]:
         """Shift tau within the family of eq. (27) so that the front foot's ground force
-        equals the front virtual spring's force (the SLIP's own GRF).
+        equals the front virtual spring's force (the SLIP's own GRF); returns the new
+        tau and x = [qdd; tau; lambda].
 
         Every torque tau0 + Jc^T mu yields the same motion, and the contact force
         lambda(tau0) - mu, where lambda(tau) = -(Jc M^-1 Jc^T)^-1 (Jc M^-1 (tau - h)
-        + Jcdot v) (`wbc.reduced.forward_dynamics`). Choosing mu = lambda(tau0) -
-        f_spring gives lambda = f_spring, which never pulls (springs only push) and
-        starts from zero at touchdown.
+        + Jcdot v) (`wbc.reduced.forward_dynamics`; x of the solution holds
+        lambda(tau0)). Choosing mu = lambda(tau0) - f_spring gives lambda = f_spring,
+        which never pulls (springs only push) and starts from zero at touchdown.
         """
+        com = state.com
         f_ref = np.zeros(2)
-        if front is not None and float(np.linalg.norm(x - front)) < self.slip.l0:
-            f_ref = spring_force(self.slip, x, front)
-        return tau0 + state.Jc.T.dot(forward_dynamics(state, tau0)[1] - f_ref)
+        if front is not None and math.hypot(com[0] - front[0], com[2] - front[1]) < self.slip.l0:
+            f_ref = spring_force(self.slip, com[[0, 2]], front)
+        nv = state.nv
+        tau = x[nv : 2 * nv] + state.Jc.T.dot(x[2 * nv :] - f_ref)
+        return tau, np.concatenate((x[:nv], tau, f_ref))
 
-    def _length(self, q: np.ndarray, foot: np.ndarray) -> float:
-        """Virtual leg length from `foot` (model frame) to the CoM at q [m]."""
-        return float(np.linalg.norm(self._biped.com(q) - foot))
+    @staticmethod
+    def _length(state, foot: np.ndarray) -> float:
+        """Virtual leg length from `foot` (model frame) to the CoM of `state` [m]."""
+        com = state.com
+        return math.hypot(com[0] - foot[0], com[2] - foot[1])
 
     def _record(self, t, state, feet, active, solve_time) -> None:
         """One row of `ControllerLog`: the CoM state and each physical leg's virtual

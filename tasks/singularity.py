@@ -27,6 +27,10 @@ Control (active only when m_kin <= m0), with e = m_kin - m0 <= 0:
 The acceleration form asks m_kin to rise back to m0 with the dynamics of a critically
 damped spring (for kd' = 2 sqrt(kp')); as an equality task it also brakes m_kin while
 it rises, which is harmless because the task switches off above m0.
+
+Compiled rows: the SINGULARITY row kernel of `wbc.tasks.paper_kernels`; `is_active`,
+called every tick, reads the three positions from the State buffer (same value as
+`manipulability`, a few float operations).
 """
 
 from __future__ import annotations
@@ -38,8 +42,10 @@ import numpy as np
 from wbc import checks
 from wbc.exceptions import InvalidParameterError
 from wbc.model import State
+from wbc.program import frame_offset
 from wbc.stack import register_task
 from wbc.task import Task
+from wbc.tasks import kinds
 from wbc.tasks.slip_com import PLANE, check_plane, plane_rows
 
 
@@ -76,19 +82,48 @@ class SingularityAvoidanceTask(Task):
         plane: Sequence[int] = PLANE,
     ) -> None:
         super().__init__(name, 1, kp, kd, force_kp, force_kd)
+        self.kernel_params = np.zeros(2)  # knee_side (0: |a x b|), m0
         self.foot, self.knee, self.hip = (
             checks.text("foot", foot), checks.text("knee", knee), checks.text("hip", hip)
         )
-        self.m0 = checks.positive("m0", m0, "[m^2]")
-        if knee_side is not None and (
-            isinstance(knee_side, bool)
-            or not isinstance(knee_side, int | float)
-            or knee_side not in (1, -1)
-        ):
-            raise InvalidParameterError(f"knee_side must be None, 1 or -1, got {knee_side!r}")
+        self.m0 = m0
         self.knee_side = knee_side
         self.plane = check_plane(plane)
         self._last: tuple | None = None  # (State, knee_side, its manipulability)
+        self._positions: tuple | None = None  # (robot, buffer indices of the 3 positions)
+
+    row_kernel = "wbc.tasks.paper_kernels:rows"
+
+    @property
+    def m0(self) -> float:
+        """Activation threshold [m^2] (> 0)."""
+        return self._m0
+
+    @m0.setter
+    def m0(self, value: float) -> None:
+        self._m0 = self.kernel_params[kinds.SA_M0] = checks.positive("m0", value, "[m^2]")
+
+    @property
+    def knee_side(self) -> int | None:
+        """None for |a x b| (eq. (24)), or +1 / -1 for the signed measure."""
+        return self._knee_side
+
+    @knee_side.setter
+    def knee_side(self, value: int | None) -> None:
+        if value is not None and (
+            isinstance(value, bool) or not isinstance(value, int | float) or value not in (1, -1)
+        ):
+            raise InvalidParameterError(f"knee_side must be None, 1 or -1, got {value!r}")
+        self._knee_side = value
+        self.kernel_params[kinds.SA_SIDE] = 0.0 if value is None else float(value)
+
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray] | None:
+        """The SINGULARITY rows (`wbc.tasks.paper_kernels`); None (Python) for a
+        subclass with its own `manipulability`."""
+        if type(self).manipulability is not SingularityAvoidanceTask.manipulability:
+            return None
+        frames = [frame_offset(robot, f) for f in (self.foot, self.knee, self.hip)]
+        return kinds.SINGULARITY, [*frames, robot.layout.v.start, *self.plane], np.zeros(1)
 
     def manipulability(self, state: State) -> tuple[float, np.ndarray, float]:
         """m_kin [m^2], J_kin = dm/dq (nv,) [m^2/rad] and Jdot_kin v [m^2/s^2].
@@ -117,8 +152,26 @@ class SingularityAvoidanceTask(Task):
         return out
 
     def is_active(self, state: State) -> bool:
-        """Active only when m_kin <= m0 (eq. (25))."""
-        return self.manipulability(state)[0] <= self.m0
+        """Active only when m_kin <= m0 (eq. (25)).
+
+        Called by the stack every tick: m_kin is evaluated from the three frames'
+        positions in the State buffer, with the floating-point operations of
+        `manipulability` (so the same value), without its Jacobian and drift.
+        """
+        if type(self).manipulability is not SingularityAvoidanceTask.manipulability:
+            return self.manipulability(state)[0] <= self._m0
+        pos = self._positions
+        if pos is None or pos[0] is not state.robot:
+            a, b = self.plane
+            offsets = [frame_offset(state.robot, f) for f in (self.foot, self.knee, self.hip)]
+            index = np.array([o + i for o in offsets for i in (a, b)])
+            pos = self._positions = (state.robot, index)
+        fx, fz, kx, kz, hx, hz = state.buf[pos[1]].tolist()
+        ax, az, bx, bz = kx - fx, kz - fz, hx - kx, hz - kz
+        c = ax * bz - az * bx  # a x b
+        side = self._knee_side
+        m = side * c if side is not None else (c if c >= 0.0 else -1.0 * c)
+        return m <= self._m0
 
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         m, J, drift = self.manipulability(state)

@@ -21,10 +21,19 @@ so double support gives two springs.
 This module also holds `gravity_projection`, the task-space gravity force g_x of
 eq. (23) used by the swing-foot and trunk tasks, because its "nullspace" option is
 defined by this task's Jacobian.
+
+Compiled rows. The stack evaluates this task by the SLIP_COM row kernel of
+`wbc.tasks.paper_kernels` (the same formulas, ported from `wbc.sim.slip_model`);
+`kernel_prepare` copies the tick's feet (or the offsets of the stance and contact
+frames) into `kernel_params`, which also hold the SLIP parameters and the energy law's
+settings (rewritten when `EnergyController.settings` is replaced). `residual` and
+`feedforward` stay the reference (tests/test_paper_task_kernels.py) and the path of
+subclasses with their own `feet` or energy law.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -32,10 +41,12 @@ import numpy as np
 from wbc import checks
 from wbc.exceptions import InvalidParameterError
 from wbc.model import State
+from wbc.program import frame_offset
 from wbc.reduced import project, spd_solve
 from wbc.sim.slip_model import SlipParams, slip_acceleration
 from wbc.stack import register_task
-from wbc.task import Task
+from wbc.task import _EPOCH, Task
+from wbc.tasks import kinds
 from wbc.tasks.energy import EnergyController
 
 #: the sagittal plane: indices of (x, z) in 3-D vectors
@@ -153,12 +164,44 @@ def _gravity_off_plane(state: State, rows: slice | list[int]) -> np.ndarray | No
     return None if r.dot(r) <= _ROUNDOFF**2 * carried.dot(carried) else r
 
 
+def gravity_in_plane(robot, plane: Sequence[int]) -> bool:
+    """Whether `robot`'s gravity has no component off `plane`: then the ``"nullspace"``
+    projection is zero (`_gravity_off_plane`: r = -m J_off^T g0_off vanishes), which
+    the row kernels of the swing-foot and trunk tasks compile (`gravity_kernel_ok`)."""
+    off = [i for i in range(3) if i not in tuple(plane)]
+    return not np.any(np.asarray(robot.gravity)[off])
+
+
+def gravity_kernel_ok(robot, mode: str, plane: Sequence[int]) -> bool:
+    """Whether the gravity projection `mode` is zero on `robot` for every State, so that
+    the row kernels apply: ``"none"``, or ``"nullspace"`` with gravity in the plane."""
+    return mode == "none" or (mode == "nullspace" and gravity_in_plane(robot, plane))
+
+
+class _GravityMode:
+    """The ``gravity_projection`` of a swing-foot or trunk task (validated); a change
+    rebuilds the stacks' layouts (`wbc.task._EPOCH`), whose kernels depend on it."""
+
+    def __get__(self, task: object, owner: type | None = None) -> object:
+        return self if task is None else task._gravity_mode
+
+    def __set__(self, task: object, value: str) -> None:
+        task._gravity_mode = checks.choice("gravity_projection", value, GRAVITY_PROJECTIONS)
+        _EPOCH[0] += 1
+
+
 def check_gravity_projection(mode: str, subtree: Sequence[int]) -> tuple[str, tuple[int, ...]]:
     """Validate a ``gravity_projection`` choice and its subtree joints."""
     checks.choice("gravity_projection", mode, GRAVITY_PROJECTIONS)
     if mode != "subtree" and isinstance(subtree, Sequence) and not subtree:
         return mode, ()
     return mode, checks.indices("subtree joints", subtree)
+
+
+def _xz(foot: object) -> tuple[float, float]:
+    """A foot (x, z) as two floats, checked as `slip_acceleration` checks it."""
+    a = checks.array("x_foot", foot, (2,))
+    return float(a[0]), float(a[1])
 
 
 def _from_mapping(cls: type, name: str, values: Mapping[str, float]) -> object:
@@ -200,21 +243,115 @@ class SlipComTask(Task):
         feet_key: str = "slip_feet",
     ) -> None:
         super().__init__(name, 2)
+        self.kernel_params = np.zeros(kinds.SLIP_SIZE)
+        self._settings: object = None  # the energy settings in kernel_params
+        self._feet_frames: tuple | None = None  # (contact set, robot, stance frame, offsets)
         if isinstance(slip, Mapping):
             slip = _from_mapping(SlipParams, "slip", slip)
         if isinstance(energy, Mapping):
             energy = _from_mapping(EnergyController, "energy", energy)
         self.slip = slip if slip is not None else SlipParams()
-        if not isinstance(self.slip, SlipParams):
-            raise InvalidParameterError(
-                f"slip must be a SlipParams or a dict of its fields, got {slip!r}"
-            )
-        if energy is not None and not isinstance(energy, EnergyController):
-            raise InvalidParameterError(f"energy must be an EnergyController, got {energy!r}")
         self.energy = energy
         self.plane = check_plane(plane)
         self.stance_frame = checks.text("stance_frame", stance_frame)
         self.feet_key = checks.text("feet_key", feet_key)
+
+    row_kernel = "wbc.tasks.paper_kernels:rows"
+
+    @property
+    def slip(self) -> SlipParams:
+        """The SLIP parameters (k, l0, m, g) of eq. (17)."""
+        return self._slip
+
+    @slip.setter
+    def slip(self, value: SlipParams) -> None:
+        if not isinstance(value, SlipParams):
+            raise InvalidParameterError(
+                f"slip must be a SlipParams or a dict of its fields, got {value!r}"
+            )
+        self._slip = value
+        p = self.kernel_params
+        p[kinds.SLIP_K : kinds.SLIP_G + 1] = value.k, value.l0, value.m, value.g
+
+    @property
+    def energy(self) -> EnergyController | None:
+        """The energy controller giving Delta g, eq. (16), or None (the pure SLIP)."""
+        return self._energy
+
+    @energy.setter
+    def energy(self, value: EnergyController | None) -> None:
+        if value is not None and not isinstance(value, EnergyController):
+            raise InvalidParameterError(f"energy must be an EnergyController, got {value!r}")
+        self._energy = value
+        self._write_energy()
+        _EPOCH[0] += 1  # kernel_spec depends on the controller's type
+
+    def _write_energy(self) -> None:
+        """The energy law's settings into kernel_params (on, k_E, E_d, v_min)."""
+        p, e = self.kernel_params, self._energy
+        if e is None:
+            p[kinds.SLIP_ENERGY] = 0.0
+            self._settings = None
+            return
+        s = self._settings = e.settings
+        p[kinds.SLIP_ENERGY] = 1.0
+        p[kinds.SLIP_KE], p[kinds.SLIP_ED], p[kinds.SLIP_VMIN] = s.k_E, s.E_d, s.v_min
+
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray] | None:
+        """The SLIP_COM rows (`wbc.tasks.paper_kernels`); None (Python) for a subclass
+        with its own `feet`, or an energy controller with its own `offset` or `energy`."""
+        e = self._energy
+        if type(self).feet is not SlipComTask.feet or (
+            e is not None
+            and (type(e).offset is not EnergyController.offset
+                 or type(e).energy is not EnergyController.energy)
+        ):  # fmt: skip
+            return None
+        lay = robot.layout
+        ints = [lay.com.start, lay.com_vel.start, lay.com_drift.start, lay.J_com.start]
+        return kinds.SLIP_COM, [*ints, *self.plane], np.zeros(1)
+
+    def kernel_prepare(self, state: State) -> None:
+        """This tick's feet (`feet`) and the energy law's settings into kernel_params."""
+        p = self.kernel_params
+        e = self._energy
+        if e is not None and e.settings is not self._settings:
+            self._write_energy()
+        info = state.info
+        if self.feet_key in info:
+            feet = info[self.feet_key]
+            n = len(feet)
+            if n > kinds.SLIP_MAX_FEET:
+                raise InvalidParameterError(
+                    f"{self.name}: at most {kinds.SLIP_MAX_FEET} feet, got {n}"
+                )
+            p[kinds.SLIP_NFEET] = n
+            i = kinds.SLIP_FEET
+            for f in feet:
+                x, z = f.tolist() if type(f) is np.ndarray and f.shape == (2,) else _xz(f)
+                if not (math.isfinite(x) and math.isfinite(z)):
+                    _xz(f)  # raises as the Python path does
+                p[i], p[i + 1] = x, z
+                i += 2
+            return
+        # the stance frame and the active contacts: their offsets in the State buffer
+        cached, cs = self._feet_frames, state.contact_set
+        if (
+            cached is None
+            or cached[0] is not cs
+            or cached[1] is not state.robot
+            or cached[2] != self.stance_frame
+        ):
+            frames = (self.stance_frame, *(c.frame for c in cs.contacts))
+            if len(frames) > kinds.SLIP_MAX_FEET:
+                raise InvalidParameterError(
+                    f"{self.name}: at most {kinds.SLIP_MAX_FEET} feet, got {len(frames)}"
+                )
+            offsets = np.array([frame_offset(state.robot, f) for f in frames], dtype=float)
+            cached = self._feet_frames = (cs, state.robot, self.stance_frame, offsets)
+        offsets = cached[3]
+        p[kinds.SLIP_NFEET] = -offsets.shape[0]
+        p[kinds.SLIP_FEET : kinds.SLIP_FEET + offsets.shape[0]] = offsets
 
     def feet(self, state: State) -> list[np.ndarray]:
         """The active virtual legs' feet (x, z) [m] at this tick (module docstring)."""

@@ -52,6 +52,12 @@ centimetres: an earlier `via_phase` and a positive start slope in z lift it soon
 
 Control: acceleration form xi_dd = -K_P xi - K_D xi_dot (21); force form
 F = -K_P xi - K_D xi_dot + g_xi (23), g_xi from `gravity_projection`.
+
+Compiled rows. The stack evaluates the task by the SWING_FOOT row kernel of
+`wbc.tasks.paper_kernels` when g_xi is zero for every State ("none", or the default
+"nullspace" with gravity in the plane: `gravity_kernel_ok`), else by `residual` and
+`feedforward`; `plan` writes the spline's pieces into `kernel_params`, with beta_0,
+beta_td and the lead-in width (kept current by their setters).
 """
 
 from __future__ import annotations
@@ -65,13 +71,17 @@ from scipy.interpolate import CubicSpline
 from wbc import checks
 from wbc.exceptions import InvalidParameterError, WbcError
 from wbc.model import State
+from wbc.program import frame_offset
 from wbc.stack import register_task
 from wbc.task import Task
+from wbc.tasks import kinds
 from wbc.tasks.slip_com import (
     PLANE,
+    _GravityMode,
     check_gravity_projection,
     check_plane,
     com_rows,
+    gravity_kernel_ok,
     gravity_projection,
     plane_rows,
 )
@@ -126,6 +136,7 @@ class SwingFootTask(Task):
         plane: Sequence[int] = PLANE,
     ) -> None:
         super().__init__(name, 2, kp, kd, force_kp, force_kd)
+        self.kernel_params = np.zeros(kinds.SWING_SIZE)
         self.alpha = checks.in_range("alpha", alpha, 0.0, math.pi / 2, unit="[rad]")
         self.l0 = checks.positive("l0", l0, "[m]")
         self.beta_td = self.alpha if beta_td is None else checks.finite("beta_td", beta_td)
@@ -143,6 +154,39 @@ class SwingFootTask(Task):
         self.beta_start: float | None = None
         self._spline: CubicSpline | None = None
         self._last: tuple[State, tuple] | None = None
+
+    row_kernel = "wbc.tasks.paper_kernels:rows"
+    gravity_mode = _GravityMode()
+
+    # the values the row kernel reads, kept in kernel_params (`wbc.tasks.kinds`)
+    @property
+    def beta_td(self) -> float:
+        """beta at which the touchdown offset is reached [rad]."""
+        return self._beta_td
+
+    @beta_td.setter
+    def beta_td(self, value: float) -> None:
+        self._beta_td = self.kernel_params[kinds.SWING_BETA_TD] = checks.finite("beta_td", value)
+
+    @property
+    def beta_start(self) -> float | None:
+        """beta at take-off [rad] (None before a plan)."""
+        return self._beta_start
+
+    @beta_start.setter
+    def beta_start(self, value: float | None) -> None:
+        self._beta_start = None if value is None else checks.finite("beta_start", value)
+        self.kernel_params[kinds.SWING_BETA0] = math.nan if value is None else value
+
+    @property
+    def lead_in(self) -> float:
+        """Phase width w >= 0 of the lead-in before s = 0 (module docstring)."""
+        return self._lead_in
+
+    @lead_in.setter
+    def lead_in(self, value: float) -> None:
+        w = self._lead_in = checks.nonnegative("lead_in", value)
+        self.kernel_params[kinds.SWING_LEAD] = w
 
     # ------------------------------------------------------------------ planning
 
@@ -202,6 +246,12 @@ class SwingFootTask(Task):
         self._ends = (self._spline(0.0), self._spline(1.0))
         self._start_rate = self._spline(0.0, 1)  # dPi/ds at s = 0: the start slope
         self._last = None
+        p = self.kernel_params
+        p[kinds.SWING_KNOT0], p[kinds.SWING_KNOT1] = self._knots[:2]
+        p[kinds.SWING_END0 : kinds.SWING_END0 + 2] = self._ends[0]
+        p[kinds.SWING_END1 : kinds.SWING_END1 + 2] = self._ends[1]
+        p[kinds.SWING_RATE : kinds.SWING_RATE + 2] = self._start_rate
+        p[kinds.SWING_COEF : kinds.SWING_COEF + 16] = np.concatenate(self._coeffs[:2]).ravel()
 
     def start_swing(
         self, state: State, *, beta_td: float | None = None, alpha: float | None = None
@@ -276,6 +326,21 @@ class SwingFootTask(Task):
         bias = foot.drift[p] - b_G - dpi * bias_beta - ddpi * beta_dot**2
         self._last = (state, (xi, J, bias))
         return xi, J, bias
+
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray] | None:
+        """The SWING_FOOT rows (`wbc.tasks.paper_kernels`) when the gravity projection is
+        zero on `robot` (`gravity_kernel_ok`); None (Python) otherwise, or for a subclass
+        with its own shape."""
+        cls = type(self)
+        if not gravity_kernel_ok(robot, self.gravity_mode, self.plane) or any(
+            getattr(cls, m) is not getattr(SwingFootTask, m)
+            for m in ("shape", "phase", "_spline_rows")
+        ):
+            return None
+        lay = robot.layout
+        ints = [lay.com.start, lay.com_drift.start, lay.J_com.start, lay.v.start, *self.plane]
+        ints += [frame_offset(robot, self.foot_frame), frame_offset(robot, self.stance_frame)]
+        return kinds.SWING_FOOT, ints, np.zeros(1)
 
     def feedforward(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Zero acceleration; force g_xi of eq. (23)."""

@@ -9,6 +9,10 @@ normal (for the x-z plane n = -e_y, so theta_dot = -omega_y), exact for planar m
     force form (23):         F = k_P e~ + k_D e~_dot + g_theta
 
 with e~ = theta_d - theta and e~_dot = theta_dot_d - theta_dot.
+
+Compiled rows: the TRUNK row kernel of `wbc.tasks.paper_kernels` (a_ff = theta_d_ddot,
+v_d = theta_d_dot) when g_theta is zero for every State (`gravity_kernel_ok`), else
+`residual` and `feedforward`.
 """
 
 from __future__ import annotations
@@ -20,14 +24,36 @@ import numpy as np
 
 from wbc import checks
 from wbc.model import State
+from wbc.program import frame_offset
 from wbc.stack import register_task
 from wbc.task import Task
+from wbc.tasks import kinds
 from wbc.tasks.slip_com import (
     PLANE,
+    _GravityMode,
     check_gravity_projection,
     check_plane,
+    gravity_kernel_ok,
     gravity_projection,
 )
+
+
+class _Reference:
+    """theta_d, theta_d_dot or theta_d_ddot (finite), kept in kernel_params too."""
+
+    def __init__(self, index: int) -> None:
+        self.index = index
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name, self.attr = name, "_" + name
+
+    def __get__(self, task: object, owner: type | None = None) -> object:
+        return self if task is None else getattr(task, self.attr)
+
+    def __set__(self, task: object, value: float) -> None:
+        x = checks.finite(self.name, value)
+        setattr(task, self.attr, x)
+        task.kernel_params[self.index] = x
 
 
 @register_task("trunk_orientation")
@@ -71,6 +97,7 @@ class TrunkOrientationTask(Task):
         plane: Sequence[int] = PLANE,
     ) -> None:
         super().__init__(name, 1, kp, kd, force_kp, force_kd)
+        self.kernel_params = np.zeros(3)  # theta_d, its rate and acceleration
         self.set_reference(theta_d, theta_d_dot, theta_d_ddot)
         self.gravity_mode, self.subtree_joints = check_gravity_projection(
             gravity_projection, subtree_joints
@@ -81,11 +108,26 @@ class TrunkOrientationTask(Task):
         self._normal = np.cross(e[self.plane[0]], e[self.plane[1]])
         self._last: tuple | None = None  # (State, theta_d, its residual)
 
+    row_kernel = "wbc.tasks.paper_kernels:rows"
+    gravity_mode = _GravityMode()
+    theta_d = _Reference(kinds.TRUNK_THETA)
+    theta_d_dot = _Reference(kinds.TRUNK_RATE)
+    theta_d_ddot = _Reference(kinds.TRUNK_ACC)
+
     def set_reference(self, theta: float, rate: float = 0.0, acc: float = 0.0) -> None:
         """Set theta_Td [rad], its rate [rad/s] and acceleration [rad/s^2]."""
-        self.theta_d = checks.finite("theta_d", theta)
-        self.theta_d_dot = checks.finite("theta_d_dot", rate)
-        self.theta_d_ddot = checks.finite("theta_d_ddot", acc)
+        self.theta_d, self.theta_d_dot, self.theta_d_ddot = theta, rate, acc
+
+    def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray] | None:
+        """The TRUNK rows (`wbc.tasks.paper_kernels`) when the gravity projection is
+        zero on `robot` (`gravity_kernel_ok`); None (Python) otherwise, or for a subclass
+        with its own `angle`."""
+        if type(self).angle is not TrunkOrientationTask.angle or not gravity_kernel_ok(
+            robot, self.gravity_mode, self.plane
+        ):
+            return None
+        ints = [frame_offset(robot, self.frame), *self.plane]
+        return kinds.TRUNK, ints, self._normal.astype(float)
 
     def angle(self, state: State) -> float:
         """theta_T [rad] of the trunk frame."""

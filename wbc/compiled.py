@@ -32,6 +32,7 @@ KERNEL_MODULES = (
     "wbc.kernels.fl",
     "wbc.kernels.nullspace",
     "wbc.tasks.kernels",
+    "wbc.tasks.paper_kernels",
 )
 _loaded = False
 
@@ -43,7 +44,8 @@ def _sources() -> list[Path]:
     # the installed layout (wbc/tasks, wbc/sim) and the source layout (tasks/, sim/)
     for sub in ("tasks", "sim"):
         for base in (here / sub, pkg / sub):
-            files += sorted(base.glob("*kernels.py"))
+            # the kernels and the constants they freeze into machine code (kinds.py)
+            files += sorted([*base.glob("*kernels.py"), *base.glob("kinds.py")])
     return files
 
 

@@ -83,6 +83,7 @@ from wbc.tasks.torque_distribution import TorqueDistributionTask
 from wbc.tasks.trunk import TrunkOrientationTask
 
 _DOUBLE, _SINGLE = ("swing_foot",), ()  # the active contacts of each phase
+_ORIGIN = checks.readonly(np.zeros(2))  # the stance foot: the model frame's origin
 #: the registered solvers (`wbc.solvers.available_solvers`), in table order
 SOLVER_NAMES = tuple(available_solvers())
 DISTRIBUTIONS = ("slip", "weighted")
@@ -563,7 +564,7 @@ class WalkingController:
     # ---------------------------------------------------------------------- per tick
     def virtual_feet(self, s: SimState) -> list[np.ndarray]:
         """Feet of the active virtual legs in the model frame (stance foot first)."""
-        feet = [np.zeros(2)]
+        feet = [_ORIGIN]
         if s.mode is Mode.DOUBLE and s.front_foot is not None:
             feet.append(np.asarray(s.front_foot) - np.asarray(s.stance_foot))
         return feet
@@ -654,15 +655,13 @@ class WalkingController:
     def _record(self, t, state, feet, active, solve_time) -> None:
         """One row of `ControllerLog`: the CoM state and each physical leg's virtual
         foot (active or not), in the model frame."""
-        com, vel = state.com, state.com_vel
+        o = state.layout.com.start  # com (3) then com_vel (3) in the State's buffer
+        x, _, z, vx, _, vz = state.buf[o : o + 6].tolist()
         legs = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
         for foot, leg in zip(feet, (self._leg, 1 - self._leg)[: len(feet)], strict=True):
             if any(foot is f for f in active):
-                legs[3 * leg : 3 * leg + 3] = (1.0, float(foot[0]), float(foot[1]))
-        self.log.append(
-            (t, float(self._mode), float(com[0]), float(com[2]), float(vel[0]),
-             float(vel[2]), *legs, solve_time)
-        )  # fmt: skip
+                legs[3 * leg : 3 * leg + 3] = (1.0, *foot.tolist())
+        self.log.append((t, float(self._mode), x, z, vx, vz, *legs, solve_time))
 
 
 def initial_state(controller: WalkingController) -> SimState:

@@ -234,6 +234,23 @@ class _Frames(Mapping):
         return len(self._layout.frames)
 
 
+class _lazy:
+    """A State attribute computed on first access, then an instance attribute.
+
+    functools.cached_property takes a lock per access in Python < 3.12 (~0.5 us);
+    this non-data descriptor costs nothing after the first access.
+    """
+
+    def __init__(self, func: Callable) -> None:
+        self.func, self.name, self.__doc__ = func, func.__name__, func.__doc__
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.func(obj)
+        return value
+
+
 def _view(name: str, shape: Callable[[StateLayout], tuple[int, ...]] | None = None):
     """A State attribute: a view of its buffer (module docstring), built on first access."""
 
@@ -243,7 +260,7 @@ def _view(name: str, shape: Callable[[StateLayout], tuple[int, ...]] | None = No
         return view if shape is None else view.reshape(shape(lay))
 
     get.__name__ = name
-    return functools.cached_property(get)
+    return _lazy(get)
 
 
 class State:
@@ -298,7 +315,7 @@ class State:
     com_drift = _view("com_drift")
     J_com = _view("J_com", lambda lay: (3, lay.nv))
 
-    @functools.cached_property
+    @_lazy
     def frames(self) -> Mapping[str, FrameState]:
         """Tracked frames by name (each built on first access)."""
         return _Frames(self.buf, self.layout, self.v)
@@ -328,12 +345,12 @@ class State:
         """The active contacts (not the base), in stacking order."""
         return self.contact_set.contacts
 
-    @functools.cached_property
+    @_lazy
     def Jc(self) -> np.ndarray:
         """Stacked contact Jacobian (k, nv)."""
         return self._contact_rows(0)
 
-    @functools.cached_property
+    @_lazy
     def contact_drift(self) -> np.ndarray:
         """Jc_dot v (k,) [m/s^2]."""
         return self._contact_rows(1)

@@ -7,7 +7,8 @@ model frame, whose origin is the stance foot.
 
 Two entry points to the same computations: the `Biped` methods validate their inputs
 and return fresh arrays; ``Biped.fast`` (`BipedKernels`) skips both, for inner loops
-(the simulator's RK4 stages evaluate it several times per control period).
+(controllers; the simulator's own per-period path is `wbc.sim.plant_kernels`, whose
+compiled front-leg IK and impact map `BipedKernels` also uses).
 
 The model's names (`BipedParams`, `build_model`, the joint conventions, the URDF) are
 re-exported here from `wbc.sim.biped_model`; the leg relabelling is
@@ -23,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
-from wbc import checks
+from wbc import checks, compiled
 from wbc.exceptions import IKError, InvalidParameterError, UnknownNameError
 from wbc.sim.biped_model import (
     AXIS,
@@ -138,6 +139,11 @@ class BipedKernels:
         # Gamma of eq. (10) in q order: rows q1, q2, q5 are the identity on qa = (q1, q2, q5)
         self._gamma = np.zeros((NQ, 3))
         self._gamma[0, 0] = self._gamma[1, 1] = self._gamma[4, 2] = 1.0
+        self._legs = (params.shank_length, params.thigh_length)
+        compiled.load()
+        from wbc.sim import plant_kernels
+
+        self._leg_ik, self._impact = plant_kernels.leg_ik, plant_kernels.impact
 
     # ------------------------------------------------------------------ dynamics, eq. (2)
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
@@ -185,13 +191,13 @@ class BipedKernels:
 
     # ------------------------------------------------------------------ impact, eq. (3)-(6)
     def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """(qd^+, impulse on the swing foot, Delta E) of the impact eq. (5)-(6)."""
-        minv = pin.computeMinverse(self.model, self.data, q)
-        jc = self.point_jacobian(self._sw, q)
-        a = jc @ minv
-        u = jc @ v  # foot velocity before the impact
-        lam = -_solve2(a @ jc.T, u)
-        return v + a.T @ lam, lam, 0.5 * float(u @ lam)
+        """(qd^+, impulse on the swing foot, Delta E) of the impact eq. (5)-(6)
+        (`wbc.sim.plant_kernels.impact` on pinocchio's M^-1 and foot Jacobian)."""
+        minv = np.ascontiguousarray(pin.computeMinverse(self.model, self.data, q))
+        jc = np.ascontiguousarray(self.point_jacobian(self._sw, q))
+        v_plus, lam = np.empty(NQ), np.empty(2)
+        delta_e = self._impact(minv, jc, np.ascontiguousarray(v, dtype=float), v_plus, lam)
+        return v_plus, lam, delta_e
 
     # ------------------------------------------------------------------ double support
     def front_leg_reach(self, q: np.ndarray, fx: float, fz: float):
@@ -206,16 +212,13 @@ class BipedKernels:
 
     def front_leg_ik(self, q: np.ndarray, fx: float, fz: float) -> float:
         """Set q[2], q[3] in place (`Biped.front_leg_ik`, the foot at (fx, fz) [m]);
-        return the unclipped cos(q4) (> 1: out of reach, the leg is then stretched)."""
-        ls, lt = self.params.shank_length, self.params.thigh_length
-        c, dx, dz, a12 = self.front_leg_reach(q, fx, fz)
-        q3 = float(q[2])
-        cc = min(1.0, max(-1.0, c))
-        q4 = -math.acos(cc)
-        phi3 = math.atan2(dz, dx) - math.atan2(ls * math.sin(q4), lt + ls * cc)
-        q[2] = q3 + (phi3 - a12 - q3 + math.pi) % (2.0 * math.pi) - math.pi
-        q[3] = q4
-        return c
+        return the unclipped cos(q4) (> 1: out of reach, the leg is then stretched).
+
+        The compiled `wbc.sim.plant_kernels.leg_ik` (the plant's own): from the
+        `front_leg_reach` quantities, q4 = -acos(clip(c)), q3 = atan2(dz, dx) -
+        atan2(ls sin q4, lt + ls cos q4) - (q1 + q2), on the branch nearest q3.
+        """
+        return self._leg_ik(q, fx, fz, *self._legs)
 
     def chain_velocity(self, q: np.ndarray, v: np.ndarray) -> tuple[float, ...]:
         """Set v[2:4] by eq. (9) in place; return the foot Jacobian's entries.
@@ -553,13 +556,6 @@ class Biped:
 
 #: formulations of the double-support dynamics (`Biped.closed_chain_dynamics`)
 DS_METHODS = ("gamma", "kkt")
-
-
-def _solve2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    (a11, a12), (a21, a22) = a.tolist()
-    b1, b2 = b.tolist()
-    det = a11 * a22 - a12 * a21
-    return np.array(((a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det))
 
 
 def _solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:

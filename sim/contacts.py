@@ -6,7 +6,8 @@ applies; these functions compute, they hold no run state.
 * `contact_forces`: the accelerations under a torque and the ground forces on both
   feet. The front foot's force is lambda of the closed-chain dynamics (eq. (7)-(11));
   the stance (base) foot's is the momentum balance f_stance = m a_G - m g0 - lambda -
-  sum(f_ext).
+  sum(f_ext). The plant evaluates the same at every sample with its compiled kernels
+  (`wbc.sim.plant_kernels.sample`); this function is their reference (tested equal).
 * `initial_front_foot`: the checks of an initial double-support state.
 * `land_swing_foot`: the swing foot is put on the ground where it is (the front leg's
   IK moves it by the guard's residual) and the inelastic impact eq. (5)-(6) zeroes
@@ -167,11 +168,13 @@ class ViolationEpisodes:
 
     def __init__(self, emit: Callable[..., None]) -> None:
         self._emit = emit
-        self._open: dict[tuple[EventKind, str], dict[str, Any]] = {}
+        #: the open episodes by (kind, foot) (empty: none; `sample` then does nothing
+        #: unless a force violates)
+        self.open: dict[tuple[EventKind, str], dict[str, Any]] = {}
 
     def __bool__(self) -> bool:
         """Whether an episode is open."""
-        return bool(self._open)
+        return bool(self.open)
 
     def sample(self, t: float, feet: Iterable[tuple[str, np.ndarray]], mu: float) -> None:
         """Track the forces (x, z) [N] of the feet in contact at time t [s]."""
@@ -179,22 +182,22 @@ class ViolationEpisodes:
             fx, fz = f.tolist()
             # > 0: violated [N]; a pulling contact counts as unilateral only
             pull, slip = -fz, (abs(fx) - mu * fz if fz > 0.0 else 0.0)
-            if pull > 0.0 or slip > 0.0 or self._open:
+            if pull > 0.0 or slip > 0.0 or self.open:
                 self._track(EventKind.UNILATERAL_VIOLATION, foot, pull, t)
                 self._track(EventKind.FRICTION_VIOLATION, foot, slip, t)
 
     def close_all(self, t: float) -> None:
         """Close every open episode at time t [s] (a mode change or the end of the run)."""
-        for key in list(self._open):
+        for key in list(self.open):
             self._close(key, t)
 
     def _track(self, kind: EventKind, foot: str, excess: float, t: float) -> None:
         """Open, extend or close a violation episode (excess > 0: violated, in [N])."""
         key = (kind, foot)
-        ep = self._open.get(key)
+        ep = self.open.get(key)
         if excess > 0.0:
             if ep is None:
-                self._open[key] = {"t": t, "peak": excess, "t_peak": t, "n": 1}
+                self.open[key] = {"t": t, "peak": excess, "t_peak": t, "n": 1}
             else:
                 ep["n"] += 1
                 if excess > ep["peak"]:
@@ -203,7 +206,7 @@ class ViolationEpisodes:
             self._close(key, t)
 
     def _close(self, key: tuple[EventKind, str], t: float) -> None:
-        ep = self._open.pop(key)
+        ep = self.open.pop(key)
         kind, foot = key
         details = {"foot": foot, "t_end": t, "peak": ep["peak"], "t_peak": ep["t_peak"]}
         self._emit(kind, t=ep["t"], samples=ep["n"], **details)

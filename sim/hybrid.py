@@ -59,6 +59,10 @@ leaving the friction cone (|f_x| > mu f_z) is recorded as an episode event (star
 end, peak); it ends the run only with `strict_unilateral` / `strict_friction`, since
 the paper's model holds the feet bilaterally.
 
+Cost. Each period is a few pinocchio calls (ABA or CRBA, nle and the foot's Jacobian
+and drift per RK4 stage, the CoM, the guards' kinematics) with the algebra between
+them compiled (`wbc.sim.plant_kernels`, on one workspace that holds the state).
+
 Re-exported here: the plant's types (`wbc.sim.hybrid_types`), its log
 (`wbc.sim.sim_log`) and the controller interface (`wbc.sim.interface`).
 """
@@ -73,12 +77,11 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import brentq
 
-from wbc import checks
+from wbc import checks, compiled
 from wbc.exceptions import InvalidParameterError, SimulationError
-from wbc.sim.biped import NQ, XZ, Biped
+from wbc.sim.biped import LWA, NQ, Biped
 from wbc.sim.contacts import (
     ViolationEpisodes,
-    contact_forces,
     initial_front_foot,
     land_swing_foot,
 )
@@ -99,6 +102,7 @@ from wbc.sim.interface import (
     parse_output,
     relabel,
     relabel_torque,
+    snapshot,
 )
 from wbc.sim.sim_log import SimLog
 
@@ -117,6 +121,10 @@ __all__ = [
 ]
 
 _POSITION = pin.KinematicLevel.POSITION
+_WORLD = pin.Convention.WORLD  # ABA without loads: the cheaper of pinocchio's two conventions
+_frombuffer = np.frombuffer  # of bytes: a read-only array
+_F64 = np.dtype(np.float64)
+_TAU_SHAPE = (NQ,)
 
 
 # guard indices; every guard triggers when it falls from > 0 to <= 0
@@ -134,7 +142,6 @@ _GUARD_NAMES = (
     "stance friction",
     "front friction",
 )
-_INACTIVE = 1.0
 _TERMINAL = {
     _G_BELOW: Outcome.FOOT_BELOW_GROUND,
     _G_FALL: Outcome.FALL,
@@ -147,12 +154,37 @@ _TERMINAL = {
 }
 
 
+# the kernels' codes used on every period (`wbc.sim.plant_kernels`; checked at load)
+_XN = 24  # offset of the step-end state
+_FELL = (1 << len(_GUARD_NAMES)) - 1  # `guards` bits of guards that fell through 0
+_DIVERGED = 1 << (len(_GUARD_NAMES) + 1)  # `rk4_finish`: the step's end is not finite
+_STANCE_PULLS, _VIOLATED = 2, 4  # `forces` status bits
+_KEEP, _PREPARE, _GUARDS, _HOLD = 1, 2, 4, 8  # `sample` flags
+_NOT_HELD = 8  # `sample` status: its torque was not finite
+_WITH_FORCES = 1 << 18  # `guard_code`'s forces flag
+_STORE, _CACHED = 1, 2  # `double_solve` flags
+
+
+def _plant_kernels():
+    """`wbc.sim.plant_kernels`, after `wbc.compiled.load` (compiled once, announced)."""
+    compiled.load()
+    from wbc.sim import plant_kernels as pk
+
+    assert (_XN, _STANCE_PULLS, _VIOLATED) == (pk.XN, pk.STANCE_PULLS, pk.VIOLATED)
+    assert (_KEEP, _PREPARE, _GUARDS, _HOLD) == (pk.KEEP, pk.PREPARE, pk.GUARDS, pk.HOLD)
+    assert (_FELL, _NOT_HELD, _DIVERGED) == (pk.ARMED - 1, pk.NOT_HELD, pk.DIVERGED)
+    assert _WITH_FORCES == pk.guard_code(0, 0, 0, True)
+    assert (_STORE, _CACHED) == (pk.STORE, pk.CACHED)
+    return pk
+
+
 class HybridSimulator:
     """Hybrid simulation of the biped under a zero-order-hold torque controller.
 
     Step-wise use: ``sim.reset(state0)``, then ``events = sim.step(tau_or_output)``
     once per control period, reading ``sim.state``; ``sim.finish()`` closes the log.
-    `wbc.sim.loop.ClosedLoop` does exactly that with a controller.
+    `wbc.sim.loop.ClosedLoop` does exactly that with a controller. The settings of
+    `config` and the `terrain` are read at `reset`.
 
     Args:
         biped: the robot (its Data is used by the simulator alone); Table II by default.
@@ -178,19 +210,48 @@ class HybridSimulator:
         ):
             if not isinstance(value, cls):
                 raise InvalidParameterError(f"{name} must be a {cls.__name__}, got {value!r}")
+        self._started = False
+        self._bind_kernels()
         self.set_forces(forces)
         c = self.config
         self._T, self._h = c.control_period, c.control_period / c.substeps
         self._xtol = c.event_time_tol / self._h
-        self._stages = np.empty((4, 2 * NQ))  # RK4 slopes, reused
-        self._qdd_at: tuple = (None, None)  # (state, its qdd under the held tau)
-        self._model, self._data = self.biped.model, self.biped.data
         self._fast, self._sw = self.biped.fast, self.biped.frame_ids["swing_foot"]
-        self._mg = self.biped.mass * self.biped.g
         self._outcome: Outcome | None = None
         self._log = SimLog(max_rows=c.max_rows)
         self._every = c.record_every  # control samples per logged row (0: none)
-        self._started = False
+
+    def _bind_kernels(self) -> None:
+        """The workspace (state, torque, forces, guards live there), its views and kernels."""
+        pk = self._pk = _plant_kernels()
+        ws = self._ws = pk.Workspace(self.biped)
+        self._w, self._tab = ws.w, ws.tab_address
+        self._x, self._q, self._v = ws.x, ws.q, ws.v
+        self._qs, self._vs, self._qn, self._vn = ws.qs, ws.vs, ws.qn, ws.vn
+        self._tau, self._fs, self._ff = ws.tau, ws.forces[:2], ws.forces[2:]
+        self._xf = ws.w[pk.X : pk.F + 4]  # x and the sample's forces, one snapshot
+        self._ddq, self._nle, self._qdd_double = ws.ddq, ws.nle, ws.qdd_double
+        self._states = {pk.X: (ws.q, ws.v), pk.XN: (ws.qn, ws.vn)}
+        self._model, self._data = self.biped.model, self.biped.data
+        self._zero = np.zeros(NQ)
+        self._cached = self._terms_x = self._terms_stored = False
+        self._prepared: float | None = None  # the step of h [s] the sample has begun
+        self._row_address = 0  # the log row reserved for the current sample (0: none)
+        self._hold_torque, self._sample = pk.hold_torque, pk.sample
+        self._rk4_begin, self._rk4_stage = pk.rk4_begin, pk.rk4_stage
+        self._rk4_stage_double, self._double_solve = pk.rk4_stage_double, pk.double_solve
+        self._guards_k, self._chain_rates = pk.guards, pk.close_chain_rates
+        self._stage_chain = pk.chain_code(pk.XS, True)  # close a stage state's chain
+        self._end_chain = pk.chain_code(pk.XN, True)
+        self._step_end = pk.guard_code(pk.XN, pk.FG, 1)  # guards of a step, adopted if none fell
+        self._at_sample = pk.guard_code(pk.X, pk.F, 2)  # new guards at a sample's forces
+        self._at_x = pk.guard_code(pk.X, pk.FG, 2)  # new guards at x
+        self._probe_x = pk.guard_code(pk.X, pk.FG, 0)  # values at x only
+        self._probe_end = pk.guard_code(pk.XN, pk.FG, 0)
+        self._plain_refs = (
+            self._model, self._data, ws.q, ws.v, ws.tau, self._tab, ws.qs, ws.vs, ws.qn,
+            pk.sample, pk.rk4_stage, pk.rk4_finish,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ public API
     def set_forces(self, forces: Sequence[ExternalForce]) -> None:
@@ -199,6 +260,9 @@ class HybridSimulator:
         The forces active at the next control sample take effect from that sample.
         """
         self._loads = ForceSchedule(forces, self.biped)
+        self._loads_changed()
+        if self._started:
+            self._set_plain()
 
     @property
     def forces(self) -> tuple[ExternalForce, ...]:
@@ -210,23 +274,24 @@ class HybridSimulator:
         """The measured state a controller reads (`wbc.sim.interface`; read-only arrays)."""
         if not self._started:
             raise SimulationError("no state yet: call reset(state0) first")
-        if self._state is None:
-            # one read-only copy of x; the other arrays are read-only and never mutated
-            x = _ro(self._x)
-            self._state = SimState(
-                x[:NQ],
-                x[NQ:],
+        state = self._state
+        if state is None:
+            # one read-only copy of x and the forces; the other arrays are never mutated
+            xf = _frombuffer(self._xf.tobytes())
+            state = self._state = snapshot(
+                xf[:NQ],
+                xf[NQ : 2 * NQ],
                 self._t,
                 self._mode,
                 self._stance,
                 self._front,
                 self._step,
-                self._f_stance,
-                self._f_front,
+                xf[2 * NQ : 2 * NQ + 2],
+                xf[2 * NQ + 2 :],
                 self._armed,
                 self._leg,
             )
-        return self._state
+        return state
 
     @property
     def tau(self) -> np.ndarray:
@@ -271,32 +336,41 @@ class HybridSimulator:
             raise SimulationError(
                 f"knees must be on their branches q2 > 0, q4 < 0; got q2 = {q[1]:g}, q4 = {q[3]:g}"
             )
+        self._ws.set_config(c)
+        self._ws.set_terrain(self.terrain.edges, self.terrain.heights)
+        self._strict = c.strict_unilateral or c.strict_friction
+        self._terminal, self._mu = c.terminal_guards, c.mu
         self._set_x(np.concatenate([q, v]))
         stance.setflags(write=False)
-        self._stance, self._mode = stance, mode
+        self._set_stance(stance)
+        self._set_mode(mode)
         self._front = None
         if mode is Mode.DOUBLE:
             self._enter_double(state0.front_foot)
         self._t0 = self._t = checks.finite("state0.t", state0.t)
-        self._k, self._step, self._leg = 0, s0.step, s0.stance_leg
-        self._tau = np.zeros(NQ)
-        self._f_stance = self._f_front = _ZERO2
-        self._qdd_at = (None, None)
+        self._k, self._leg = 0, s0.stance_leg
+        self._set_step(s0.step)
+        self._tau[:] = 0.0
+        self._fs[:] = self._ff[:] = 0.0
+        self._fstatus, self._row_address = 0, 0
         self._loads.clear()
-        self._loads.switch(self._t)
+        self._switch_loads(self._t)
         self._outcome, self._state = None, None
         self._episodes = ViolationEpisodes(self._event)
         self._log = SimLog(max_rows=c.max_rows)
         self._every = c.record_every
+        self._substeps = c.substeps
         self._log.meta = {
             "config": {k: getattr(c, k) for k in c.__dataclass_fields__},
             "params": self.biped.params.to_dict(),
             "terrain": {"edges": list(self.terrain.edges), "heights": list(self.terrain.heights)},
         }
         height = self._swing_height(q)
-        self._armed = bool(height > c.clearance) if state0.armed is None else bool(state0.armed)
+        self._set_armed(bool(height > c.clearance) if state0.armed is None else bool(state0.armed))
         self._started = True
-        self._g = g = self._guards(self._q, self._v)
+        self._guards(self._pk.X, self._at_x)
+        self._g_valid = True
+        g = self._ws.guard_values()
         for i in (_G_BELOW, _G_FALL, _G_KNEE_STANCE, _G_KNEE_SWING):
             if g[i] <= 0.0:
                 raise SimulationError(
@@ -315,28 +389,85 @@ class HybridSimulator:
             raise SimulationError("call reset(state0) before step()")
         if self._outcome is not None:
             raise SimulationError(f"the run has ended ({self._outcome.name}); call reset()")
-        tau, request = parse_output(u)
-        first = len(self._log.events)
-        if not math.isfinite(float(tau @ tau)):
+        tau, request = (u.tau, bool(u.request_takeoff)) if type(u) is ControlOutput else (u, False)
+        if not (type(tau) is np.ndarray and tau.dtype is _F64 and tau.shape == _TAU_SHAPE):
+            tau, request = parse_output(u)  # else what a control loop passes, used as is
+        events = self._log.events
+        first = len(events)
+        plain = self._plain and not request
+        if not plain and not self._hold_torque(self._tab, tau):  # held only if finite
             self._end(Outcome.DIVERGED, source="controller", tau=tau.tolist())
-            return self._log.events[first:]
-        self._tau = tau
+            return events[first:]
         self._state = None
-        if request and self._mode is Mode.DOUBLE:
-            self._takeoff("requested")
-        self._loads.switch(self._t)
-        self._settle()
-        if self._outcome is None:
-            self._record_sample(self._every != 0 and self._k % self._every == 0)
-            for _ in range(self.config.substeps):
-                self._integrate(self._h)
-                if self._outcome is not None:
-                    break
+        every = self._every
+        if every != 0 and self._k % every == 0:  # the sample's row, filled with its forces
+            self._row_address = self._log.row_address()
+        if plain:
+            self._plain_period(tau)
+        else:
+            if request and self._mode is Mode.DOUBLE:
+                self._takeoff("requested")
+            if self._loads.forces:
+                self._switch_loads(self._t)
+            self._settle()
+            if self._outcome is None:
+                self._record_sample()
+                for _ in range(self._substeps):
+                    self._integrate(self._h)
+                    if self._outcome is not None:
+                        break
         if self._outcome is None:
             self._k += 1
             self._t = self._t0 + self._k * self._T  # no accumulated round-off
         self._state = None
-        return self._log.events[first:]
+        return events[first:]
+
+    def _plain_period(self, u: np.ndarray) -> None:
+        """The period of `step` in the common case (`_plain`: single support, no external
+        forces, one RK4 step per period, no strict contact checks) under the torque u:
+        the operations of `_settle`, `_record_sample` and `_integrate` there, without
+        their other cases (u is held by the sample's kernel, if finite)."""
+        model, data, q, v, tau, tab, qs, vs, qn, sample, stage, finish = self._plain_refs
+        # the sample (`_contact_forces`), with the first RK4 stage
+        pin.aba(model, data, q, v, u, _WORLD)
+        pin.centerOfMass(model, data, q, v, self._ddq, False)
+        row = self._row_address
+        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # the row's only
+        t = self._t
+        h = (t + self._h) - t  # the step `_integrate` takes
+        status = sample(tab, u, ke, _PREPARE | _HOLD, row, t, h)
+        if status & _NOT_HELD:
+            self._end(Outcome.DIVERGED, source="controller", tau=u.tolist())
+            return
+        self._fstatus, self._row_address, self._cached = status, 0, True
+        if not self._g_valid:  # after an event: new guards, at the sample's kinematics
+            pin.updateFramePlacement(model, data, self._sw)
+            self._guards_k(tab, self._at_sample)
+            self._g_valid = True
+        if status & _VIOLATED or self._episodes.open:
+            self._episodes.sample(t, self._feet(), self._mu)
+        # the RK4 step (`_rk4`), from the prepared first stage
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        stage(tab)
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        stage(tab)  # ... and XN's q
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        # XN and its guards (`_guards`), the step adopted if none fell through 0
+        pin.framesForwardKinematics(model, data, qn)
+        if self._terminal:
+            pin.centerOfMass(model, data, _POSITION, False)
+        bits = finish(tab, self._step_end)
+        if bits & _DIVERGED:
+            self._end(Outcome.DIVERGED, source="integrator")
+            return
+        if bits & _FELL:
+            self._step_event(h, bits)
+            self._integrate_to(t + self._h, self._h)
+            return
+        self._cached = False
+        self._t = t + h
+        if bits:  # the touchdown has just been armed
+            self._armed = True
 
     def abort(self, outcome: Outcome = Outcome.CONTROLLER_FAILURE, **details: Any) -> SimLog:
         """End the run now with `outcome` (e.g. the controller found no solution)."""
@@ -352,6 +483,66 @@ class HybridSimulator:
             self._end(Outcome.OK)
         return self._log
 
+    # ------------------------------------------------------------------ discrete state
+    # mirrored into the workspace, which the kernels read
+    def _set_x(self, x: np.ndarray) -> None:
+        """Adopt x = (q, v) as the continuous state (copied into the workspace)."""
+        self._x[:] = x
+        # the sample's qdd (and first RK4 stage), a step end's terms: of another state
+        self._cached, self._prepared, self._terms_x = False, None, False
+
+    def _set_mode(self, mode: Mode) -> None:
+        pk, w = self._pk, self._w
+        self._mode = mode
+        w[pk.DOUBLE], w[pk.MODE_VALUE] = mode is Mode.DOUBLE, int(mode)
+        c = self.config
+        force_takeoff = c.force_takeoff and mode is Mode.DOUBLE
+        self._force_guards_on = c.strict_unilateral or c.strict_friction or force_takeoff
+        self._loads_changed()
+        self._set_plain()
+
+    def _set_plain(self) -> None:
+        """Whether `step` takes `_plain_period` (read there: single support, no external
+        forces, one RK4 step per period, no force guards)."""
+        self._plain = (
+            self._mode is Mode.SINGLE
+            and not self._loads.forces
+            and self.config.substeps == 1
+            and not self._force_guards_on
+        )
+
+    def _set_armed(self, armed: bool) -> None:
+        self._armed = armed
+        self._w[self._pk.ARMED_FLAG] = armed
+
+    def _set_step(self, step: int) -> None:
+        self._step = step
+        self._w[self._pk.STEP] = step
+
+    def _set_stance(self, stance: np.ndarray) -> None:
+        self._stance = stance
+        self._w[self._pk.STANCE : self._pk.STANCE + 2] = stance
+
+    def _set_front(self, front: np.ndarray) -> None:
+        front.setflags(write=False)
+        self._front = front
+        self._w[self._pk.FRONT : self._pk.FRONT + 2] = front - self._stance  # model frame
+
+    def _switch_loads(self, t: float) -> bool:
+        """`ForceSchedule.switch` at t [s]; True if the active loads changed."""
+        changed = self._loads.switch(t)
+        self._loads_changed()
+        return changed
+
+    def _loads_changed(self) -> None:
+        """The loads' total force and flags for the kernels (with loads, a double-support
+        stage state's chain is closed after they are resolved there, in Python)."""
+        pk, w = self._pk, self._w
+        w[pk.LOAD : pk.LOAD + 2] = self._loads.total
+        loaded = bool(self._loads.active)
+        w[pk.LOADED] = loaded
+        w[pk.IK] = w[pk.DOUBLE] != 0.0 and not loaded
+
     # ------------------------------------------------------------------ discrete dynamics
     def _enter_double(self, front: Any) -> None:
         """Initial double support: fix the front foot (`initial_front_foot`) and close
@@ -359,21 +550,19 @@ class HybridSimulator:
         c = self.config
         args = (self._q, self._v, self._stance, front, self.terrain, c.ground_tolerance)
         self._set_front(initial_front_foot(self.biped, *args))
-        self._complete(self._q, self._v)
+        self._complete()
 
-    def _set_front(self, front: np.ndarray) -> None:
-        front.setflags(write=False)
-        self._front = front
-        self._fx, self._fz = (front - self._stance).tolist()  # in the model frame
-
-    def _complete(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Front-leg coordinates and rates from the independent ones (IK, eq. (9))."""
-        self._fast.front_leg_ik(q, self._fx, self._fz)
-        self._fast.chain_velocity(q, v)
+    def _complete(self) -> None:
+        """Front-leg coordinates and rates of x from the independent ones (IK, eq. (9))."""
+        pk = self._pk
+        pk.close_chain_ik(self._tab, pk.X)
+        jac = pin.computeFrameJacobian(self._model, self._data, self._q, self._sw, LWA)
+        self._chain_rates(self._tab, jac, pk.chain_code(pk.X, True))
+        self._cached, self._prepared, self._terms_x = False, None, False
 
     def _takeoff(self, reason: str, **details: Any) -> None:
         self._episodes.close_all(self._t)
-        self._g = None
+        self._g_valid = False
         self._set_x(np.concatenate(relabel(self._q, self._v)))
         self._leg = other_leg(self._leg)
         if reason != "requested":
@@ -381,10 +570,12 @@ class HybridSimulator:
             # support in the old coordinates: keep the physical joint torques
             # (`relabel_torque`). A requested take-off comes with torques already in
             # the new coordinates.
-            self._tau = relabel_torque(self._tau)
+            self._tau[:] = relabel_torque(self._tau)
         old = self._stance
-        self._stance, self._front = self._front, None
-        self._mode, self._armed = Mode.SINGLE, False
+        self._set_stance(self._front)
+        self._front = None
+        self._set_mode(Mode.SINGLE)
+        self._set_armed(False)
         self._event(
             EventKind.TAKEOFF,
             reason=reason,
@@ -397,16 +588,17 @@ class HybridSimulator:
         """Put the swing foot on the ground where it is and apply the impact eq. (5)
         (the front foot is then that point); returns the event details."""
         self._episodes.close_all(self._t)
-        self._g = None
+        self._g_valid = False
         front, details = land_swing_foot(self.biped, self._q, self._v, self._stance, self.terrain)
+        self._cached, self._prepared, self._terms_x = False, None, False  # x changed in place
         self._set_front(front)
         return {**details, "guard_residual": residual}
 
     def _touchdown(self, residual: float) -> None:
         details = self._land_swing_foot(residual)
-        self._mode = Mode.DOUBLE
-        self._complete(self._q, self._v)
-        self._step += 1
+        self._set_mode(Mode.DOUBLE)
+        self._complete()
+        self._set_step(self._step + 1)
         self._event(EventKind.TOUCHDOWN, **details, step=self._step)
 
     def _behind_stance(self) -> bool:
@@ -419,37 +611,44 @@ class HybridSimulator:
         details = self._land_swing_foot(residual)
         self._set_x(np.concatenate(relabel(self._q, self._v)))
         self._leg = other_leg(self._leg)
-        self._tau = relabel_torque(self._tau)  # the held torque, as at a forced take-off
+        self._tau[:] = relabel_torque(self._tau)  # the held torque, as at a forced take-off
         rear, front = self._front, self._stance
-        self._stance = rear
+        self._set_stance(rear)
         self._set_front(front.copy())
-        self._mode = Mode.DOUBLE
-        self._complete(self._q, self._v)
+        self._set_mode(Mode.DOUBLE)
+        self._complete()
         self._event(EventKind.RECONTACT, **details)
 
     def _settle(self) -> None:
         """Instantaneous transitions at the current time: forced take-off, strict checks."""
-        c = self.config
-        self._contact_forces()
-        if c.force_takeoff and self._mode is Mode.DOUBLE and self._f_stance[1] < 0.0:
-            self._takeoff("stance normal force", stance_force=self._f_stance.tolist())
+        # new guards at the sample: with its forces, in double support in the same kernel
+        renew = not self._g_valid or self._force_guards_on
+        merged = renew and self._mode is Mode.DOUBLE
+        status = self._contact_forces(guards=merged)
+        if status & _STANCE_PULLS and self._mode is Mode.DOUBLE and self.config.force_takeoff:
+            self._takeoff("stance normal force", stance_force=self._fs.tolist())
             self._contact_forces()
-        for foot, f in self._feet():
-            if c.strict_unilateral and f[1] < 0.0:
-                self._end(Outcome.UNILATERAL_VIOLATION, foot=foot, force=f.tolist())
-                return
-            if c.strict_friction and f[1] > 0.0 and abs(f[0]) > c.mu * f[1]:
-                self._end(Outcome.FRICTION_VIOLATION, foot=foot, force=f.tolist())
-                return
-        if self._g is None or self._force_guards():  # else the last step's values still hold
-            self._g = self._guards(self._q, self._v, (self._f_stance, self._f_front))
+            renew, merged = True, False
+        if self._strict:
+            c = self.config
+            for foot, f in self._feet():
+                if c.strict_unilateral and f[1] < 0.0:
+                    self._end(Outcome.UNILATERAL_VIOLATION, foot=foot, force=f.tolist())
+                    return
+                if c.strict_friction and f[1] > 0.0 and abs(f[0]) > c.mu * f[1]:
+                    self._end(Outcome.FRICTION_VIOLATION, foot=foot, force=f.tolist())
+                    return
+        if renew:  # else the last step's values still hold
+            if not merged:
+                self._guards(self._pk.X, self._at_sample)
+            self._g_valid = True
 
     def _end(self, outcome: Outcome, **details: Any) -> None:
         """Log the final row (forces at the end state, if finite) and close the run."""
-        f_stance, f_front = self._forces_at(self._q, self._v)
-        if math.isfinite(float(f_stance @ f_stance + f_front @ f_front)):
-            self._f_stance, self._f_front = f_stance, f_front  # else keep the last finite ones
-        self._record_sample(self._every != 0)
+        if self._every != 0 and not self._row_address:  # else the sample's, rewritten
+            self._row_address = self._log.row_address()
+        self._contact_forces(keep=True)
+        self._record_sample()
         self._episodes.close_all(self._t)
         self._outcome = self._log.outcome = outcome
         self._event(EventKind.END, outcome=outcome.value, **details)
@@ -460,149 +659,182 @@ class HybridSimulator:
 
     # ------------------------------------------------------------------ contact forces
     def _feet(self):
+        """(name, force (x, z) [N]) of the feet in contact at the last sample (views)."""
         if self._mode is Mode.DOUBLE:
-            return (("stance", self._f_stance), ("front", self._f_front))
-        return (("stance", self._f_stance),)
+            return (("stance", self._fs), ("front", self._ff))
+        return (("stance", self._fs),)
 
-    def _contact_forces(self) -> None:
-        """Forces at the current state and torque (its qdd is kept as the next RK4 slope)."""
-        self._f_stance, self._f_front = self._forces_at(self._q, self._v)
-        self._f_stance.setflags(write=False)
-        self._f_front.setflags(write=False)
-        self._qdd_at = self._x, self._qdd
+    def _contact_forces(self, keep: bool = False, guards: bool = False) -> int:
+        """The sample: accelerations and ground forces at x under the held torque (into
+        the workspace with the CoM, its velocity and the kinetic energy, and into the
+        reserved log row if any; its qdd is the first slope of the next RK4 step, whose
+        first stage is prepared), the last finite forces kept if `keep` (the end) and the
+        new ones are not; `guards`: new guards there, in double support (`sample`'s
+        GUARDS). Returns the status bits of `wbc.sim.plant_kernels.sample`. In double
+        support the closed chain's terms of the step that ended here are reused."""
+        model, data, q, v = self._model, self._data, self._q, self._v
+        if self._mode is Mode.SINGLE and not self._loads.active:
+            pin.aba(model, data, q, v, self._tau, _WORLD)
+            qdd = self._ddq
+        elif self._terms_x and not self._loads.active:
+            self._double_solve(self._tab, self._zero, self._zero, _CACHED)
+            qdd = self._qdd_double
+        else:
+            qdd = self._dynamics(q, v, self._pk.X, False)
+        pin.centerOfMass(model, data, q, v, qdd, False)
+        row = self._row_address
+        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # from data.v; the row's
+        t = self._t
+        h = (t + self._h) - t  # the first step `_integrate` takes from here
+        flags = (_KEEP if keep else _PREPARE) | (_GUARDS if guards else 0)
+        status = self._sample(self._tab, self._tau, ke, flags, row, t, h)
+        self._fstatus, self._cached, self._prepared = status, True, None if keep else h
+        return status
 
-    def _forces_at(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(stance-foot force, front-foot force) [N] at (q, v) under the held torque
-        (`contact_forces`); its qdd is kept in `_qdd`."""
-        self._qdd, f_stance, f_front = contact_forces(
-            self.biped,
-            q,
-            v,
-            self._tau,
-            self._mode,
-            self.config.double_support,
-            self._loads.active,
-            self._loads.total,
-        )
-        return f_stance, f_front
+    def _acceleration_at(self, s: int, store: bool = False) -> None:
+        """Accelerations at the state at offset s (a guard's) and pinocchio's CoM with
+        them, for its ground forces (`guards` with the forces flag); `store`: keep the
+        closed chain's terms for a sample there (`_contact_forces`)."""
+        q, v = self._states[s]
+        qdd = self._dynamics(q, v, s, store)
+        pin.centerOfMass(self._model, self._data, q, v, qdd, False)
 
-    def _record_sample(self, row: bool = True) -> None:
-        """Track violations at the current state (after `_contact_forces`); log a row if `row`."""
-        if row:
-            self._write_row()
-        self._episodes.sample(self._t, self._feet(), self.config.mu)
+    def _dynamics(self, q: np.ndarray, v: np.ndarray, s: int, store: bool) -> np.ndarray:
+        """qdd at the state at offset s (views q, v) under the held torque and loads, by
+        ABA or the closed chain (its state not modified; at XN, just completed, its
+        Jacobian is the completion's); a view (data.ddq or ACC). `store`: keep the
+        chain's terms (without loads)."""
+        model, data = self._model, self._data
+        active = self._loads.active
+        fext = self._fast.fext_at(q, active) if active else None
+        if self._mode is Mode.SINGLE:
+            if fext is None:
+                pin.aba(model, data, q, v, self._tau, _WORLD)
+            else:
+                pin.aba(model, data, q, v, self._tau, fext)
+            return self._ddq
+        if fext is None and s == _XN:  # `_double_terms` inline: the completion's Jacobian
+            pin.computeAllTerms(model, data, q, v)  # M, h, and data.a at qdd = 0
+            drift, r = pin.getFrameClassicalAcceleration(model, data, self._sw, LWA), self._nle
+        else:
+            drift, r = self._double_terms(q, v, s, False, fext, s != _XN)
+        store = store and fext is None
+        self._double_solve(self._tab, drift.vector, r, _STORE if store else 0)
+        self._terms_stored = store
+        return self._qdd_double
 
-    def _write_row(self) -> None:
-        d = self._data
-        pin.centerOfMass(self._model, d, self._q, self._v, False)  # also sets data.v
-        com = self._stance + d.com[0][XZ]
-        self._log.append(
-            self._t,
-            self._q,
-            self._v,
-            self._tau,
-            self._mode,
-            self._step,
-            com,
-            d.vcom[0][XZ],
-            self._f_stance,
-            self._f_front,
-            pin.computeKineticEnergy(self._model, d),  # from data.v
-            self._mg * com[1],
-            self._stance,
-        )
+    def _double_terms(
+        self, q: np.ndarray, v: np.ndarray, s: int, write: bool, fext, jacobian: bool = True
+    ):
+        """pinocchio's terms of the closed chain at the state at offset s: the foot
+        Jacobian (if `jacobian`; `close_chain_rates`: JC, J34, and v3, v4 by eq. (9) if
+        `write`), M and h (data.M, data.nle: computeAllTerms without loads), with loads
+        r = rnea(q, v, 0, fext) = h - sum J^T f, and the foot drift Jdot qd. Returns
+        (the drift's Motion, r or data.nle)."""
+        model, data, sw = self._model, self._data, self._sw
+        if jacobian:
+            jac = pin.computeFrameJacobian(model, data, q, sw, LWA)
+            self._chain_rates(self._tab, jac, s | write << 8)  # `chain_code`
+        if fext is None:
+            pin.computeAllTerms(model, data, q, v)  # M, h, and data.a at qdd = 0
+            return pin.getFrameClassicalAcceleration(model, data, sw, LWA), self._nle
+        pin.crba(model, data, q)
+        if self.config.double_support == "kkt":
+            pin.nonLinearEffects(model, data, q, v)
+        r = pin.rnea(model, data, q, v, self._zero, fext)
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        return pin.getFrameClassicalAcceleration(model, data, sw, LWA), r
+
+    def _record_sample(self) -> None:
+        """Track violations at the sample (after `_contact_forces`, which filled its row)."""
+        self._row_address = 0
+        if self._fstatus & _VIOLATED or self._episodes.open:
+            self._episodes.sample(self._t, self._feet(), self._mu)
 
     # ------------------------------------------------------------------ flow and guards
-    def _acc(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The flow's qdd; in double support q, v are first completed in place."""
-        fast, active = self._fast, self._loads.active
-        fext = fast.fext_at(q, active) if active else None
+    def _rk4(self, h: float) -> bool:
+        """One classical RK4 step of length h [s] from x into XN, torque held (in double
+        support each stage state is closed first, and XN at the end); False if XN is not
+        finite."""
+        tab, cached = self._tab, self._cached
+        if self._prepared != h:  # else the sample has prepared the first stage
+            self._rk4_begin(tab, h, cached)
+        self._prepared = None
+        qs, vs = self._qs, self._vs
+        active = self._loads.active
         if self._mode is Mode.SINGLE:
-            return fast.aba(q, v, self._tau, fext)
-        fast.front_leg_ik(q, self._fx, self._fz)
-        return fast.closed_chain_dynamics(q, v, self._tau, self.config.double_support, fext)[0]
-
-    def _set_x(self, x: np.ndarray) -> None:
-        """Adopt x = (q, v) as the continuous state; q and v are views into it."""
-        self._x, self._q, self._v = x, x[:NQ], x[NQ:]
-
-    def _rk4(self, x0: np.ndarray, h: float) -> np.ndarray:
-        """One classical RK4 step of length h [s] from x0 = (q, v), torque held."""
-        k = self._stages
-        x = x0.copy()
-        for i, c in enumerate(_RK4_NODES):
-            if i:
-                x = x0 + (c * h) * k[i - 1]
-                a = self._acc(x[:NQ], x[NQ:])  # in double support this completes x first
-            elif self._qdd_at[0] is x0:  # the sample's forces were computed at x0, same tau
-                a = self._qdd_at[1]
-            else:
-                a = self._acc(x[:NQ], x[NQ:])
-            k[i, :NQ] = x[NQ:]
-            k[i, NQ:] = a
-        x = x0 + (h / 6.0) * (_RK4_WEIGHTS @ k)
-        if self._mode is Mode.DOUBLE:
-            self._complete(x[:NQ], x[NQ:])
-        return x
+            model, data, tau, stage = self._model, self._data, self._tau, self._rk4_stage
+            if active:
+                fext_at = self._fast.fext_at
+                for _ in range(3 if cached else 4):
+                    pin.aba(model, data, qs, vs, tau, fext_at(qs, active))
+                    sq = stage(tab)
+                return math.isfinite(sq)
+            if not cached:
+                pin.aba(model, data, qs, vs, tau, _WORLD)
+                stage(tab)
+            pin.aba(model, data, qs, vs, tau, _WORLD)
+            stage(tab)
+            pin.aba(model, data, qs, vs, tau, _WORLD)
+            stage(tab)
+            pin.aba(model, data, qs, vs, tau, _WORLD)
+            return math.isfinite(stage(tab))
+        pk, model, data, sw = self._pk, self._model, self._data, self._sw
+        stage, chain_rates = self._rk4_stage_double, self._chain_rates
+        if active:
+            for _ in range(3 if cached else 4):
+                fext = self._fast.fext_at(qs, active)  # at the stage state, before its IK
+                pk.close_chain_ik(tab, pk.XS)
+                drift, r = self._double_terms(qs, vs, pk.XS, True, fext)
+                stage(tab, drift.vector, r)
+        else:  # `_double_terms` without loads, inline: the stage states' chains closed
+            nle, code = self._nle, self._stage_chain
+            for _ in range(3 if cached else 4):
+                chain_rates(tab, pin.computeFrameJacobian(model, data, qs, sw, LWA), code)
+                pin.computeAllTerms(model, data, qs, vs)  # M, h, and data.a at qdd = 0
+                drift = pin.getFrameClassicalAcceleration(model, data, sw, LWA)
+                stage(tab, drift.vector, nle)
+        jac = pin.computeFrameJacobian(model, data, self._qn, sw, LWA)
+        return math.isfinite(chain_rates(tab, jac, self._end_chain))
 
     def _swing_height(self, q: np.ndarray) -> float:
-        """Swing-foot height above the terrain below it [m] (single support).
-
-        Leaves the forward kinematics of q in `data` (used by `_guards`).
-        """
+        """Swing-foot height above the terrain below it [m] (single support)."""
         foot = self._fast.point(self._sw, q)
         x, z = float(self._stance[0] + foot[0]), float(self._stance[1] + foot[1])
         return z - self.terrain.height(x)
 
-    def _force_guards(self) -> bool:
-        """Whether the current mode's guards include contact forces (so depend on tau)."""
-        c = self.config
-        strict = c.strict_unilateral or c.strict_friction
-        return strict or (c.force_takeoff and self._mode is Mode.DOUBLE)
-
-    def _guards(self, q: np.ndarray, v: np.ndarray, forces: tuple | None = None) -> list[float]:
-        """Guard values at (q, v) in the current mode; each fires by falling through 0.
-
-        `forces` (stance, front) may be passed when already known at (q, v).
-        """
-        c = self.config
-        g = [_INACTIVE] * len(_GUARD_NAMES)
-        double = self._mode is Mode.DOUBLE
-        if double:
-            pin.forwardKinematics(self._model, self._data, q)
+    def _guards(self, s: int, code: int) -> int:
+        """Guard values at the state at offset s (X or XN) in the current mode, each
+        firing by falling through 0: pinocchio's kinematics there (and its contact forces
+        if the guards need them), then `wbc.sim.plant_kernels.guards` (`guard_code`;
+        returns its bits). At a sample (`code`) the kinematics and forces are the
+        sample's."""
+        model, data = self._model, self._data
+        single = self._mode is Mode.SINGLE
+        if code == self._at_sample:  # the sample's centerOfMass(q, v, qdd) was the last
+            if single:
+                pin.updateFramePlacement(model, data, self._sw)
+        elif self._force_guards_on:  # the forces' centerOfMass gives kinematics and CoM
+            self._acceleration_at(s, code == self._step_end)
+            code |= _WITH_FORCES
+            if single:
+                pin.updateFramePlacement(model, data, self._sw)
         else:
-            self._height = height = self._swing_height(q)
-            if self._armed:
-                g[_G_TOUCHDOWN] = height
-            elif c.terminal_guards:
-                g[_G_BELOW] = height + c.ground_tolerance
-        if c.terminal_guards:
-            com = pin.centerOfMass(self._model, self._data, _POSITION, False)
-            g[_G_FALL] = float(com[2]) - c.fall_height
-            g[_G_KNEE_STANCE] = float(q[1])
-            if double:  # the front leg stretched: cos(q4) reaches 1
-                g[_G_KNEE_SWING] = 1.0 - self._fast.front_leg_reach(q, self._fx, self._fz)[0]
+            q = self._states[s][0]
+            if single:  # the swing foot's placement too
+                pin.framesForwardKinematics(model, data, q)
             else:
-                g[_G_KNEE_SWING] = -float(q[3])
-        if self._force_guards():
-            f_stance, lam = self._forces_at(q, v) if forces is None else forces
-            feet = [(_G_UNI_STANCE, _G_FRIC_STANCE, f_stance)]
-            if double:
-                feet.append((_G_UNI_FRONT, _G_FRIC_FRONT, lam))
-                if c.force_takeoff:
-                    g[_G_TAKEOFF] = float(f_stance[1])
-            for i_uni, i_fric, f in feet:
-                fx, fz = f.tolist()
-                rear_takes_off = c.force_takeoff and double and i_uni == _G_UNI_STANCE
-                if c.strict_unilateral and not rear_takes_off:
-                    g[i_uni] = fz
-                if c.strict_friction and fz > 0.0:  # pulling is the unilateral guard's
-                    g[i_fric] = c.mu * fz - abs(fx)
-        return g
+                pin.forwardKinematics(model, data, q)
+            if self._terminal:
+                pin.centerOfMass(model, data, _POSITION, False)
+        return self._guards_k(self._tab, code)
 
     def _integrate(self, h: float) -> None:
         """Advance by h [s], splitting at force-window edges and firing events."""
-        t_end = self._t + h
+        self._integrate_to(self._t + h, h)
+
+    def _integrate_to(self, t_end: float, h: float) -> None:
+        """`_integrate` up to t_end [s] (by steps of at most h [s])."""
         while self._outcome is None:
             dt = t_end - self._t
             if dt <= 1e-12 * h:
@@ -611,42 +843,47 @@ class HybridSimulator:
                 edge = next((e for e in self._loads.edges if self._t + 1e-15 < e < t_end), None)
                 if edge is not None:
                     dt = edge - self._t
-                if self._loads.switch(self._t + 0.5 * dt):
+                if self._switch_loads(self._t + 0.5 * dt):
                     self._settle()  # the forces jump at a window edge: re-check, new guards
                     if self._outcome is not None:
                         return
-            x0, g0 = self._x, self._g
-            x = self._rk4(x0, dt)
-            if not math.isfinite(float(x @ x)):
+            if not self._rk4(dt):
                 self._end(Outcome.DIVERGED, source="integrator")
                 return
-            g = self._guards(x[:NQ], x[NQ:])
-            hits = [i for i, (a, b) in enumerate(zip(g0, g, strict=True)) if a > 0.0 >= b]
-            if not hits:
-                self._set_x(x)
-                self._g, self._t = g, self._t + dt
-                if self._mode is Mode.SINGLE and not self._armed:
-                    if self._height > self.config.clearance:
-                        self._armed = True
-                        self._g = self._guards(self._q, self._v)
+            self._terms_stored = False
+            bits = self._guards(_XN, self._step_end)
+            if bits & _FELL:
+                self._step_event(dt, bits)
                 continue
-            s, i = self._locate(x0, dt, hits)
-            self._set_x(self._rk4(x0, s * dt))
-            self._t += s * dt
-            self._fire(i)
+            # no sign change: the step was adopted (x = XN)
+            self._cached, self._terms_x = False, self._terms_stored
+            self._t += dt
+            if bits:  # the touchdown has just been armed
+                self._armed = True
 
-    def _locate(self, x0: np.ndarray, dt: float, hits: list[int]) -> tuple[float, int]:
+    def _step_event(self, dt: float, bits: int) -> None:
+        """Guards fell through 0 (`bits`) over the step of dt [s] from x: go to the
+        earliest crossing and fire it."""
+        s, i = self._locate(dt, [i for i in range(len(_GUARD_NAMES)) if bits >> i & 1])
+        self._rk4(s * dt)
+        self._set_x(self._ws.xn)
+        self._t += s * dt
+        self._fire(i)
+
+    def _locate(self, dt: float, hits: list[int]) -> tuple[float, int]:
         """Earliest (step fraction, guard index) among the guards that changed sign.
 
         Each guard is a continuous function of the fraction s of the step (the state
         is re-integrated from x0 by one RK4 step of s dt), so Brent's method applies.
         """
         best = (2.0, hits[0])
+        gn = self._pk.GN
         for i in hits:
 
             def guard(s: float, i: int = i) -> float:
-                x = self._rk4(x0, s * dt)
-                return self._guards(x[:NQ], x[NQ:])[i]
+                self._rk4(s * dt)
+                self._guards(_XN, self._probe_end)
+                return float(self._w[gn + i])
 
             try:
                 s = brentq(guard, 0.0, 1.0, xtol=self._xtol, rtol=4 * np.finfo(float).eps)
@@ -656,8 +893,8 @@ class HybridSimulator:
         return best
 
     def _fire(self, i: int) -> None:
-        g = self._guards(self._q, self._v)
-        residual = g[i]
+        self._guards(self._pk.X, self._probe_x)
+        residual = self._ws.guard_values()[i]
         if i == _G_TOUCHDOWN:
             if abs(residual) > self.config.ground_tolerance:  # the guard jumped: a riser
                 self._end(
@@ -673,16 +910,10 @@ class HybridSimulator:
             self._settle()
         elif i == _G_TAKEOFF:
             self._contact_forces()
-            self._takeoff("stance normal force", stance_force=self._f_stance.tolist())
+            self._takeoff("stance normal force", stance_force=self._fs.tolist())
             self._settle()
         else:
             self._end(_TERMINAL[i], guard=_GUARD_NAMES[i], residual=residual)
-
-
-_ZERO2 = np.zeros(2)
-_ZERO2.setflags(write=False)
-_RK4_NODES = (0.0, 0.5, 0.5, 1.0)
-_RK4_WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0])
 
 
 def _ro(x: np.ndarray) -> np.ndarray:

@@ -78,6 +78,8 @@ def parse_output(u: object) -> tuple[np.ndarray, bool]:
     request = False
     if isinstance(u, ControlOutput):
         u, request = u.tau, bool(u.request_takeoff)
+    if type(u) is np.ndarray and u.dtype is _F64 and u.shape == _TAU_SHAPE:
+        return u.copy(), request  # what a control loop passes: np.array's checks not needed
     try:
         tau = np.array(u, dtype=float)
     except (TypeError, ValueError):
@@ -85,6 +87,10 @@ def parse_output(u: object) -> tuple[np.ndarray, bool]:
     if tau.shape != (NQ,):
         raise ShapeError(f"tau must have shape ({NQ},), got {tau.shape}")
     return tau, request
+
+
+_F64 = np.dtype(np.float64)
+_TAU_SHAPE = (NQ,)
 
 
 def _zero2() -> np.ndarray:
@@ -157,6 +163,34 @@ class SimState:
         """The physical leg (0 or 1) that is not the stance leg (the front leg in double
         support)."""
         return other_leg(self.stance_leg)
+
+
+_new = object.__new__
+# the slots' setters, which a frozen dataclass's own __init__ reaches more slowly
+_SET_Q, _SET_V, _SET_T, _SET_MODE, _SET_STANCE, _SET_FRONT, _SET_STEP = (
+    getattr(SimState, name).__set__ for name in SimState.__slots__[:7]
+)
+_SET_F_STANCE, _SET_F_FRONT, _SET_ARMED, _SET_LEG = (
+    getattr(SimState, name).__set__ for name in SimState.__slots__[7:]
+)
+
+
+def snapshot(q, v, t, mode, stance_foot, front_foot, step, stance_force, front_force, armed, leg):
+    """``SimState(q, v, t, ...)`` (all fields, in order), unchecked, for the plant's own
+    read-only copies: the constructor's result at half its cost."""
+    state = _new(SimState)
+    _SET_Q(state, q)
+    _SET_V(state, v)
+    _SET_T(state, t)
+    _SET_MODE(state, mode)
+    _SET_STANCE(state, stance_foot)
+    _SET_FRONT(state, front_foot)
+    _SET_STEP(state, step)
+    _SET_F_STANCE(state, stance_force)
+    _SET_F_FRONT(state, front_force)
+    _SET_ARMED(state, armed)
+    _SET_LEG(state, leg)
+    return state
 
 
 def other_leg(leg: int) -> int:

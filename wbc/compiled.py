@@ -33,6 +33,7 @@ KERNEL_MODULES = (
     "wbc.kernels.nullspace",
     "wbc.tasks.kernels",
     "wbc.tasks.paper_kernels",
+    "wbc.sim.plant_kernels",
 )
 _loaded = False
 

@@ -1,0 +1,857 @@
+"""Compiled per-period algebra of the hybrid plant (`wbc.sim.hybrid`), between pinocchio calls.
+
+pinocchio computes the rigid-body dynamics (ABA, CRBA, nle, frame Jacobians and
+accelerations, CoM, kinetic energy); these kernels do the algebra around its calls that
+was numpy and Python, so that a control period is a handful of calls:
+
+* a control sample (`sample`): the ground forces, lambda on the front foot and
+  f_stance = m a_G - m g0 - lambda - sum f_ext on the stance foot (`forces` at other
+  states), with the log row (`row`), the held torque (`hold_torque`) and the first RK4
+  stage;
+* RK4 (`rk4_begin`, `rk4_stage`, `rk4_stage_double`): slopes k_i = (v_i, qdd_i), stage
+  states x0 + c_i h k_{i-1} (c = 0, 1/2, 1/2, 1), x(h) = x0 + h/6 (k1 + 2 k2 + 2 k3 +
+  k4);
+* the closed chain of double support (eq. (7)-(11)): the front leg's closed-form IK
+  (`leg_ik`), its rates eq. (9) (`chain`), and the constrained accelerations, either
+  the KKT system [[M, J^T], [J, 0]] [qdd; -lambda] = [tau - h; -Jdot qd]
+  (`kkt_solve`) or the reduced eq. (11) in qa = (q1, q2, q5) (`gamma_solve`);
+  `double_solve` picks one, and may keep the tau-independent terms of a step's end
+  for the sample that follows there;
+* the inelastic impact eq. (5)-(6) (`impact`);
+* the guard values and their sign changes, with the adoption of a step (`guards`).
+
+Memory. The plant's numbers live in one float64 workspace (`Workspace.w`, layout: the
+offsets below) and in pinocchio's Data (data.ddq, data.M, data.nle, data.com[0],
+data.vcom[0], data.acom[0], the swing foot's data.oMf translation), which the kernels
+read in place through one int64 address table (`wbc.kernels.memory`; the arrays are
+fetched once: each stays valid for the Data's lifetime). The workspace kernels take
+the table's address, an int: few scalar arguments are the cheapest to pass. States
+(q, v) are 10-vectors at X (the current state), XS (an RK4 stage) and XN (the end of
+a step); the kernels allocate nothing (scratch space is in the workspace).
+
+The array kernels (`leg_ik`, `leg_reach`, `chain`, `kkt_solve`, `gamma_solve`,
+`impact`) also serve `wbc.sim.biped.BipedKernels`; tests/test_plant_kernels.py checks
+each kernel against the numpy/pinocchio computation it replaced.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from wbc.compiled import jit
+from wbc.kernels.memory import addresses, f64, i64
+from wbc.sim.sim_log import ROW_WIDTH
+
+__all__ = [
+    "Workspace",
+    "chain",
+    "chain_code",
+    "close_chain_ik",
+    "close_chain_rates",
+    "double_solve",
+    "forces",
+    "gamma_solve",
+    "guard_code",
+    "guards",
+    "hold_torque",
+    "impact",
+    "kkt_solve",
+    "leg_ik",
+    "leg_reach",
+    "rk4_begin",
+    "rk4_finish",
+    "rk4_stage",
+    "rk4_stage_double",
+    "row",
+    "sample",
+]
+
+NQ = 5
+NG = 10  # guards, in `wbc.sim.hybrid`'s order
+# guard indices (`wbc.sim.hybrid`); each fires by falling from > 0 to <= 0
+G_TOUCHDOWN, G_BELOW, G_FALL, G_KNEE_STANCE, G_KNEE_SWING = range(5)
+G_TAKEOFF, G_UNI_STANCE, G_UNI_FRONT, G_FRIC_STANCE, G_FRIC_FRONT = range(5, 10)
+#: `guards` return bit: the touchdown guard has just been armed (at a committed step)
+ARMED = 1 << NG
+#: `rk4_finish` return bit: the step's end is not finite (no guards)
+DIVERGED = 1 << (NG + 1)
+# `sample` / `forces` status bits (NOT_HELD: `sample` held no torque, it was not finite)
+FINITE, STANCE_PULLS, VIOLATED, NOT_HELD = 1, 2, 4, 8
+
+# ---------------------------------------------------------------- workspace layout
+X = 0  # current state (q, v) (10), followed by
+F = 10  # the forces of the last control sample: stance (x, z), front (x, z)
+XS = 14  # RK4 stage state (10)
+XN = 24  # state at the end of a step (10)
+K = 34  # RK4 slopes (4 x 10)
+QDD0 = 74  # qdd at X under the held torque (the first slope, once a sample is taken)
+TAU = 79  # held torque (5)
+ACC = 84  # double-support qdd (5)
+LAM = 89  # double-support front-foot force lambda (2)
+FG = 91  # forces at a guard's state (4)
+G = 95  # guard values at X (10)
+GN = 105  # guard values just computed (10)
+JC = 115  # swing-foot Jacobian, x and z rows (2 x 5), at the last `chain`
+J34 = 125  # its entries a1, a2, a, b, c1, c2, c, d, det (`chain`)
+COM = 134  # CoM (x, z) and its velocity (x, z) at the sample, model frame
+KE = 138  # kinetic energy at the sample [J]
+HEIGHT = 139  # swing-foot height above the terrain at the last single-support guards
+STANCE = 140  # world (x, z) of the stance foot
+FRONT = 142  # front foot - stance foot (fx, fz), model frame
+LOAD = 144  # sum of the active external forces (x, z) [N]
+MASS, GRAV, MG, MU, CLEARANCE, FALL_HEIGHT, GROUND_TOL, SHANK, THIGH = range(146, 155)
+# flags (1.0 / 0.0): double support, touchdown armed, `SimConfig` switches, loads on,
+# close the chain of each stage state in the stage kernels (double support, no loads)
+DOUBLE, ARMED_FLAG, TERMINAL, FORCE_TAKEOFF, STRICT_UNI, STRICT_FRIC, KKT = range(155, 162)
+LOADED, IK = 162, 163
+H, STAGE = 164, 165  # the RK4 step [s] and the next stage's index
+MODE_VALUE, STEP = 166, 167  # logged: `Mode` value, touchdowns so far
+# the closed chain's tau-independent terms at a step's end, for the next sample there
+# (`double_solve` STORE / CACHED): M (5 x 5), h, drift (x, z), JC, J34
+C_M, C_H, C_DRIFT, C_JC, C_J34 = 168, 193, 198, 200, 210
+SCRATCH, N_SCRATCH = 219, 64  # the solves' scratch (then 7 more: drift, residual)
+NW = SCRATCH + N_SCRATCH + 7
+assert F == X + 2 * NQ  # a state snapshot copies x and the forces at once
+
+# address table entries
+T_W, T_DDQ, T_COM, T_VCOM, T_ACOM, T_FOOT, T_M, T_NLE, T_EDGES, T_HEIGHTS, T_NEDGES = range(11)
+NT = 11
+# `sample` flags
+KEEP, PREPARE, GUARDS, HOLD = 1, 2, 4, 8
+# `double_solve` flags
+STORE, CACHED = 1, 2
+
+_TWO_PI = 2.0 * math.pi
+_NAN = math.nan
+
+
+# ---------------------------------------------------------------- helpers (inlined)
+@numba.njit(inline="always")
+def _reach(q, fx, fz, ls, lt):  # pragma: no cover - compiled
+    """(cos q4 by the law of cosines, hip-to-foot dx, dz, q1 + q2) for the front foot at
+    (fx, fz) [m]."""
+    q1 = q[0]
+    a12 = q1 + q[1]
+    dx = fx - ls * math.cos(q1) - lt * math.cos(a12)
+    dz = fz - ls * math.sin(q1) - lt * math.sin(a12)
+    return (dx * dx + dz * dz - lt * lt - ls * ls) / (2.0 * lt * ls), dx, dz, a12
+
+
+@numba.njit(inline="always")
+def _ik(q, fx, fz, ls, lt):  # pragma: no cover - compiled
+    """Set q3, q4 (knee branch q4 < 0, q3 nearest its given value); the unclipped cos q4."""
+    c, dx, dz, a12 = _reach(q, fx, fz, ls, lt)
+    q3 = q[2]
+    cc = c if c > -1.0 else -1.0  # min(1, max(-1, c)) as Python evaluates it (NaN: -1)
+    cc = cc if cc < 1.0 else 1.0
+    q4 = -math.acos(cc)
+    phi3 = math.atan2(dz, dx) - math.atan2(ls * math.sin(q4), lt + ls * cc)
+    q[2] = q3 + (phi3 - a12 - q3 + math.pi) % _TWO_PI - math.pi
+    q[3] = q4
+    return c
+
+
+@numba.njit(inline="always")
+def _chain(J, v, jc, e, write):  # pragma: no cover - compiled
+    """Foot Jacobian rows x, z of the frame Jacobian J (6 x 5) into jc (2 x 5 flat), its
+    entries (a1, a2, a, b, c1, c2, c, d, det) into e, and, if `write`, v3, v4 by eq. (9):
+    J_34 qd_34 = -J_12 qd_12."""
+    for c in range(NQ):
+        jc[c] = J[0, c]
+        jc[NQ + c] = J[2, c]
+    a1, a2, a, b = J[0, 0], J[0, 1], J[0, 2], J[0, 3]
+    c1, c2, c, d = J[2, 0], J[2, 1], J[2, 2], J[2, 3]
+    det = a * d - b * c
+    if det == 0.0:  # front knee exactly straight (clipped IK): let NaN flag it
+        det = _NAN
+    e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8] = a1, a2, a, b, c1, c2, c, d, det
+    if write:
+        v1, v2 = v[0], v[1]
+        w1, w2 = a1 * v1 + a2 * v2, c1 * v1 + c2 * v2  # J_12 qd_12
+        v[2] = (b * w2 - d * w1) / det
+        v[3] = (c * w1 - a * w2) / det
+
+
+@numba.njit(inline="always")
+def _cholesky5(M, L):  # pragma: no cover - compiled
+    """M = L L^T for the symmetric 5 x 5 M (flat, row-major); False if not positive definite."""
+    for j in range(NQ):
+        s = M[NQ * j + j]
+        for k in range(j):
+            s -= L[NQ * j + k] * L[NQ * j + k]
+        if not s > 0.0:
+            return False
+        d = math.sqrt(s)
+        L[NQ * j + j] = d
+        for i in range(j + 1, NQ):
+            s = M[NQ * i + j]
+            for k in range(j):
+                s -= L[NQ * i + k] * L[NQ * j + k]
+            L[NQ * i + j] = s / d
+    return True
+
+
+@numba.njit(inline="always")
+def _kkt(M, r, jc, gam, qdd, lam, s):  # pragma: no cover - compiled
+    """M qdd = r + J^T lam with J qdd = -gam (J = jc, 2 x 5 flat): lam = -(J M^-1 J^T)^-1
+    (gam + J M^-1 r), qdd = M^-1 (r + J^T lam), by L L^T = M: z = L^-1 r, Y = L^-1 J^T,
+    S = Y^T Y, qdd = L^-T (z + Y lam). NaN if M is not positive definite. s: scratch
+    (`N_SCRATCH`)."""
+    L, z, Y, w = s[0:25], s[25:30], s[30:40], s[40:45]  # Y column-wise: Y[:, 0], Y[:, 1]
+    if not _cholesky5(M, L):
+        for i in range(NQ):
+            qdd[i] = _NAN
+        lam[0] = lam[1] = _NAN
+        return
+    for i in range(NQ):
+        a, y0, y1 = r[i], jc[i], jc[NQ + i]
+        for k in range(i):
+            lik = L[NQ * i + k]
+            a -= lik * z[k]
+            y0 -= lik * Y[k]
+            y1 -= lik * Y[NQ + k]
+        d = L[NQ * i + i]
+        z[i], Y[i], Y[NQ + i] = a / d, y0 / d, y1 / d
+    s00 = s01 = s11 = b0 = b1 = 0.0
+    for i in range(NQ):
+        s00 += Y[i] * Y[i]
+        s01 += Y[i] * Y[NQ + i]
+        s11 += Y[NQ + i] * Y[NQ + i]
+        b0 += Y[i] * z[i]  # (J M^-1 r)_0
+        b1 += Y[NQ + i] * z[i]
+    b0, b1 = -gam[0] - b0, -gam[1] - b1
+    det = s00 * s11 - s01 * s01
+    l0, l1 = (s11 * b0 - s01 * b1) / det, (s00 * b1 - s01 * b0) / det
+    lam[0], lam[1] = l0, l1
+    for i in range(NQ):
+        w[i] = z[i] + Y[i] * l0 + Y[NQ + i] * l1
+    for i in range(NQ - 1, -1, -1):
+        a = w[i]
+        for k in range(i + 1, NQ):
+            a -= L[NQ * k + i] * qdd[k]
+        qdd[i] = a / L[NQ * i + i]
+
+
+@numba.njit(inline="always")
+def _gamma(M, h, tau, e, gam, qdd, lam, s):  # pragma: no cover - compiled
+    """Reduced dynamics eq. (11): Gamma^T (M (Gamma qdda + Gammadot qda) + h - tau) = 0,
+    Gamma of eq. (10) from the chain entries e (`_chain`), Gammadot qda = (0, 0, g3, g4,
+    0) = -J_34^-1 Jdot qd (gam: Jdot qd); lambda from rows 3, 4 of M qdd + h = tau +
+    J^T lambda. NaN if Gamma^T M Gamma is not positive definite. s: scratch
+    (`N_SCRATCH`)."""
+    a1, a2, a, b, c1, c2, c, d, det = e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8]
+    # flat, row-major: Gamma (5 x 3), M Gamma (5 x 3), A = Gamma^T M Gamma (3 x 3), U
+    gm, mg, A, U = s[0:15], s[15:30], s[30:39], s[39:48]
+    res, rhs, x = s[48:53], s[53:56], s[56:59]
+    for i in range(15):
+        gm[i] = 0.0
+    gm[0] = gm[4] = gm[14] = 1.0  # rows q1, q2, q5: the identity on qa
+    gm[6], gm[7] = (b * c1 - d * a1) / det, (b * c2 - d * a2) / det
+    gm[9], gm[10] = (c * a1 - a * c1) / det, (c * a2 - a * c2) / det
+    dx, dz = gam[0], gam[1]
+    g3, g4 = (b * dz - d * dx) / det, (c * dx - a * dz) / det
+    for i in range(NQ):
+        res[i] = tau[i] - h[i] - M[NQ * i + 2] * g3 - M[NQ * i + 3] * g4
+    for i in range(NQ):
+        for j in range(3):
+            acc = 0.0
+            for k in range(NQ):
+                acc += M[NQ * i + k] * gm[3 * k + j]
+            mg[3 * i + j] = acc
+    for j in range(3):
+        acc = 0.0
+        for k in range(NQ):
+            acc += gm[3 * k + j] * res[k]
+        rhs[j] = acc
+        for i in range(3):
+            acc = 0.0
+            for k in range(NQ):
+                acc += gm[3 * k + i] * mg[3 * k + j]
+            A[3 * i + j] = acc
+    # A x = rhs by A = U^T U from A's upper triangle (LAPACK dposv, uplo "U")
+    ok = True
+    for j in range(3):
+        acc = A[3 * j + j]
+        for k in range(j):
+            acc -= U[3 * k + j] * U[3 * k + j]
+        if not acc > 0.0:
+            ok = False
+            break
+        U[3 * j + j] = math.sqrt(acc)
+        for i in range(j + 1, 3):
+            acc = A[3 * j + i]
+            for k in range(j):
+                acc -= U[3 * k + j] * U[3 * k + i]
+            U[3 * j + i] = acc / U[3 * j + j]
+    if ok:
+        for i in range(3):
+            acc = rhs[i]
+            for k in range(i):
+                acc -= U[3 * k + i] * x[k]
+            x[i] = acc / U[3 * i + i]
+        for i in range(2, -1, -1):
+            acc = x[i]
+            for k in range(i + 1, 3):
+                acc -= U[3 * i + k] * x[k]
+            x[i] = acc / U[3 * i + i]
+    else:
+        x[0] = x[1] = x[2] = _NAN
+    for i in range(NQ):
+        qdd[i] = gm[3 * i] * x[0] + gm[3 * i + 1] * x[1] + gm[3 * i + 2] * x[2]
+    qdd[2] += g3
+    qdd[3] += g4
+    e3 = e4 = 0.0
+    for k in range(NQ):
+        e3 += M[NQ * 2 + k] * qdd[k]
+        e4 += M[NQ * 3 + k] * qdd[k]
+    e3, e4 = e3 + h[2] - tau[2], e4 + h[3] - tau[3]
+    lam[0], lam[1] = (d * e3 - c * e4) / det, (a * e4 - b * e3) / det
+
+
+@numba.njit(inline="always")
+def _double_solve(t, w, drift, r):  # pragma: no cover - compiled
+    """Double-support qdd and lambda into ACC, LAM after crba, nle (with loads, r =
+    rnea(q, v, 0, fext)) and the drift Jdot qd = drift[0], drift[2] (a Motion's vector)."""
+    gam = w[SCRATCH + N_SCRATCH : SCRATCH + N_SCRATCH + 2]
+    gam[0], gam[1] = drift[0], drift[2]
+    M, nle = f64(t[T_M], NQ * NQ), f64(t[T_NLE], NQ)
+    _solve_terms(w, M, nle, r, gam, w[JC : JC + 2 * NQ], w[J34 : J34 + 9])
+
+
+@numba.njit(inline="always")
+def _solve_terms(w, M, nle, r, gam, jc, e):  # pragma: no cover - compiled
+    """`kkt_solve` or `gamma_solve` (the KKT flag) on the given terms, into ACC, LAM."""
+    tau = w[TAU : TAU + NQ]
+    s = w[SCRATCH : SCRATCH + N_SCRATCH]
+    if w[KKT] != 0.0:
+        res = w[SCRATCH + N_SCRATCH + 2 : SCRATCH + N_SCRATCH + 2 + NQ]
+        fext = w[LOADED] != 0.0
+        for i in range(NQ):  # with loads, rnea(q, v, 0, fext) = h - sum J^T f is folded in
+            res[i] = (tau[i] + nle[i] - r[i]) - nle[i] if fext else tau[i] - nle[i]
+        _kkt(M, res, jc, gam, w[ACC : ACC + NQ], w[LAM : LAM + 2], s)
+    else:
+        h = r if w[LOADED] != 0.0 else nle
+        _gamma(M, h, tau, e, gam, w[ACC : ACC + NQ], w[LAM : LAM + 2], s)
+
+
+@numba.njit(inline="always")
+def _sumsq(x, n):  # pragma: no cover - compiled
+    s = 0.0
+    for i in range(n):
+        s += x[i] * x[i]
+    return s
+
+
+@numba.njit(inline="always")
+def _stage_slope(w, i, acc):  # pragma: no cover - compiled
+    """k_i = (v, qdd) of the stage state XS."""
+    for j in range(NQ):
+        w[K + 2 * NQ * i + j] = w[XS + NQ + j]
+        w[K + 2 * NQ * i + NQ + j] = acc[j]
+
+
+@numba.njit(inline="always")
+def _next_stage(w, i, h, ik):  # pragma: no cover - compiled
+    """After slope k_i: XS = x0 + c_{i+1} h k_i (i < 3) or XN = x(h) (i = 3); the front
+    leg closed by IK if `ik` (double support). In single support XN's q is set at i =
+    2 already (`rk4_finish`). Returns the sum of squares of XN."""
+    w[STAGE] = i + 1
+    if i < 3:
+        ch = (0.5 if i < 2 else 1.0) * h
+        k = K + 2 * NQ * i
+        for j in range(2 * NQ):
+            w[XS + j] = w[X + j] + ch * w[k + j]
+        if ik:
+            _ik(w[XS : XS + NQ], w[FRONT], w[FRONT + 1], w[SHANK], w[THIGH])
+        elif i == 2 and w[DOUBLE] == 0.0:  # XN's q is known now: k4's q part is v there
+            h6 = h / 6.0
+            for j in range(NQ):
+                s = w[K + j] + 2.0 * w[K + 2 * NQ + j] + 2.0 * w[K + 4 * NQ + j] + w[XS + NQ + j]
+                w[XN + j] = w[X + j] + h6 * s
+        return 0.0
+    h6 = h / 6.0
+    for j in range(2 * NQ):
+        s = w[K + j] + 2.0 * w[K + 2 * NQ + j] + 2.0 * w[K + 4 * NQ + j] + w[K + 6 * NQ + j]
+        w[XN + j] = w[X + j] + h6 * s
+    if ik:
+        _ik(w[XN : XN + NQ], w[FRONT], w[FRONT + 1], w[SHANK], w[THIGH])
+    return _sumsq(w[XN : XN + 2 * NQ], 2 * NQ)
+
+
+@numba.njit(inline="always")
+def _terrain(t, x):  # pragma: no cover - compiled
+    """Ground height at x: heights[bisect_right(edges, x)] (`Terrain.height`)."""
+    n = t[T_NEDGES]
+    edges, heights = f64(t[T_EDGES], n + 1), f64(t[T_HEIGHTS], n + 1)
+    lo, hi = 0, n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if x < edges[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    return heights[lo]
+
+
+@numba.njit(inline="always")
+def _guard_values(t, w, s, fo, out):  # pragma: no cover - compiled
+    """Guard values at the state at offset s (pinocchio's FK, swing-foot placement and
+    CoM already at it), forces at offset fo (`wbc.sim.hybrid.HybridSimulator._guards`)."""
+    for i in range(NG):
+        out[i] = 1.0
+    double, armed, terminal = w[DOUBLE] != 0.0, w[ARMED_FLAG] != 0.0, w[TERMINAL] != 0.0
+    force_takeoff, strict_uni = w[FORCE_TAKEOFF] != 0.0, w[STRICT_UNI] != 0.0
+    strict_fric = w[STRICT_FRIC] != 0.0
+    q = w[s : s + NQ]
+    if not double:
+        foot = f64(t[T_FOOT], 3)
+        x, z = w[STANCE] + foot[0], w[STANCE + 1] + foot[2]
+        height = z - _terrain(t, x)
+        w[HEIGHT] = height
+        if armed:
+            out[G_TOUCHDOWN] = height
+        elif terminal:
+            out[G_BELOW] = height + w[GROUND_TOL]
+    if terminal:
+        out[G_FALL] = f64(t[T_COM], 3)[2] - w[FALL_HEIGHT]
+        out[G_KNEE_STANCE] = q[1]
+        if double:  # the front leg stretched: cos(q4) reaches 1
+            c = _reach(q, w[FRONT], w[FRONT + 1], w[SHANK], w[THIGH])[0]
+            out[G_KNEE_SWING] = 1.0 - c
+        else:
+            out[G_KNEE_SWING] = -q[3]
+    if strict_uni or strict_fric or (force_takeoff and double):
+        nfeet = 2 if double else 1
+        if double and force_takeoff:
+            out[G_TAKEOFF] = w[fo + 1]
+        for foot_i in range(nfeet):
+            fx, fz = w[fo + 2 * foot_i], w[fo + 2 * foot_i + 1]
+            rear_takes_off = force_takeoff and double and foot_i == 0
+            if strict_uni and not rear_takes_off:
+                out[G_UNI_STANCE + foot_i] = fz
+            if strict_fric and fz > 0.0:  # pulling is the unilateral guard's
+                out[G_FRIC_STANCE + foot_i] = w[MU] * fz - abs(fx)
+
+
+@numba.njit(inline="always")
+def _guards(t, w, s, fo, commit):  # pragma: no cover - compiled
+    """`guards`."""
+    gn = w[GN : GN + NG]
+    _guard_values(t, w, s, fo, gn)
+    mask = 0
+    for i in range(NG):
+        if w[G + i] > 0.0 and 0.0 >= gn[i]:
+            mask |= 1 << i
+    if commit == 2 or (commit == 1 and mask == 0):
+        if commit == 1:
+            for j in range(2 * NQ):
+                w[X + j] = w[XN + j]
+        for i in range(NG):
+            w[G + i] = gn[i]
+        if commit == 1 and w[DOUBLE] == 0.0 and w[ARMED_FLAG] == 0.0:
+            if w[HEIGHT] > w[CLEARANCE]:
+                w[ARMED_FLAG] = 1.0
+                _guard_values(t, w, X, fo, w[G : G + NG])
+                mask |= ARMED
+    return mask
+
+
+@numba.njit(inline="always")
+def _open(tab):  # pragma: no cover - compiled
+    """(table, workspace) of the table at address `tab`."""
+    t = i64(tab, NT)
+    return t, f64(t[T_W], NW)
+
+
+@numba.njit(inline="always")
+def _forces(t, w):  # pragma: no cover - compiled
+    """Ground forces after pinocchio's centerOfMass(q, v, qdd) (and in double support
+    ACC, LAM): f_front = lambda, f_stance = m a_G - lambda - sum f_ext + m g (z) [N];
+    (fx, fz, lx, lz) and whether they are finite."""
+    acom = f64(t[T_ACOM], 3)
+    lx, lz = (w[LAM], w[LAM + 1]) if w[DOUBLE] != 0.0 else (0.0, 0.0)
+    m = w[MASS]
+    fx = m * acom[0] - lx - w[LOAD]
+    fz = m * acom[2] - lz - w[LOAD + 1]
+    fz += w[MG]
+    return fx, fz, lx, lz, math.isfinite(fx * fx + fz * fz + (lx * lx + lz * lz))
+
+
+@numba.njit(inline="always")
+def _status(w, o, finite):  # pragma: no cover - compiled
+    """`forces`'s status bits of the forces at offset o."""
+    status = FINITE if finite else 0
+    if w[o + 1] < 0.0:
+        status |= STANCE_PULLS
+    mu = w[MU]
+    for foot in range(2 if w[DOUBLE] != 0.0 else 1):
+        f_x, f_z = w[o + 2 * foot], w[o + 2 * foot + 1]
+        if -f_z > 0.0 or (f_z > 0.0 and abs(f_x) - mu * f_z > 0.0):
+            status |= VIOLATED
+    return status
+
+
+@numba.njit(inline="always")
+def _row(w, address, t):  # pragma: no cover - compiled
+    """`row`."""
+    r = f64(address, ROW_WIDTH)
+    r[0] = t
+    for i in range(NQ):
+        r[1 + i] = w[X + i]
+        r[1 + NQ + i] = w[X + NQ + i]
+        r[1 + 2 * NQ + i] = w[TAU + i]
+    o = 1 + 3 * NQ
+    r[o], r[o + 1] = w[MODE_VALUE], w[STEP]
+    com_z = w[STANCE + 1] + w[COM + 1]
+    r[o + 2], r[o + 3] = w[STANCE] + w[COM], com_z
+    r[o + 4], r[o + 5] = w[COM + 2], w[COM + 3]
+    for i in range(4):
+        r[o + 6 + i] = w[F + i]
+    r[o + 10], r[o + 11] = w[KE], w[MG] * com_z
+    r[o + 12], r[o + 13] = w[STANCE], w[STANCE + 1]
+
+
+@numba.njit(inline="always")
+def _begin(w, h, cached):  # pragma: no cover - compiled
+    """`rk4_begin`."""
+    w[H] = h
+    ik = w[IK] != 0.0
+    if cached:
+        for j in range(NQ):
+            w[K + j] = w[X + NQ + j]
+            w[K + NQ + j] = w[QDD0 + j]
+        _next_stage(w, 0, h, ik)
+    else:
+        w[STAGE] = 0
+        for j in range(2 * NQ):
+            w[XS + j] = w[X + j]
+        if ik:
+            _ik(w[XS : XS + NQ], w[FRONT], w[FRONT + 1], w[SHANK], w[THIGH])
+
+
+# ---------------------------------------------------------------- array kernels
+@jit("float64(float64[:], float64, float64, float64, float64)")
+def leg_ik(q, fx, fz, ls, lt):
+    """Close the chain in place: q3, q4 putting the swing foot at (fx, fz) [m] (model
+    frame) from the hip of (q1, q2), knee branch q4 < 0, q3 on the branch nearest its
+    value; shank and thigh lengths ls, lt [m]. Returns the unclipped cos(q4) (outside
+    [-1, 1]: out of reach, the leg is then stretched or folded)."""
+    return _ik(q, fx, fz, ls, lt)
+
+
+@jit("float64(float64[:], float64, float64, float64, float64)")
+def leg_reach(q, fx, fz, ls, lt):
+    """cos(q4) of `leg_ik` by the law of cosines, without setting q (1 - it: the knee guard)."""
+    return _reach(q, fx, fz, ls, lt)[0]
+
+
+@jit("void(float64[:, ::1], float64[::1], float64[::1], float64[::1], boolean)")
+def chain(J, v, jc, e, write):
+    """Eq. (9) from the swing foot's frame Jacobian J (6 x 5, LOCAL_WORLD_ALIGNED): its x,
+    z rows into jc (10), the entries (a1, a2, a, b, c1, c2, c, d, det) of J_c = [[a1, a2,
+    a, b, 0], [c1, c2, c, d, 0]] into e (9; det of J_34, NaN if 0), and if `write`
+    v[2:4] = -J_34^-1 J_12 v[:2] in place."""
+    _chain(J, v, jc, e, write)
+
+
+@jit("void(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1])")
+def kkt_solve(M, r, jc, gam, qdd, lam):
+    """The KKT system of double support, [[M, J^T], [J, 0]] [qdd; -lam] = [r; -gam]
+    (M 5 x 5 and J = jc 2 x 5, flat row-major; r = tau - h [N m], gam = Jdot qd [m/s^2]):
+    qdd [rad/s^2] and the front-foot force lam [N] into the outputs."""
+    _kkt(M, r, jc, gam, qdd, lam, np.empty(N_SCRATCH))
+
+
+@jit(
+    "void(float64[::1], float64[::1], float64[::1], float64[::1], float64[::1], float64[::1],"
+    " float64[::1])"
+)
+def gamma_solve(M, h, tau, e, gam, qdd, lam):
+    """The reduced double-support dynamics eq. (10)-(11) (M flat 5 x 5, h, tau (5), e the
+    chain entries of `chain`, gam = Jdot qd (2)): qdd and lambda into the outputs."""
+    _gamma(M, h, tau, e, gam, qdd, lam, np.empty(N_SCRATCH))
+
+
+@jit("float64(float64[:, ::1], float64[:, ::1], float64[::1], float64[::1], float64[::1])")
+def impact(minv, jc, v, v_plus, lam):
+    """Inelastic impact eq. (5): lam = -(J M^-1 J^T)^-1 J qd^-, qd^+ = qd^- + M^-1 J^T lam
+    (minv 5 x 5, jc the foot's 2 x 5 Jacobian); v_plus [rad/s] and the impulse lam [N s]
+    into the outputs. Returns Delta E = (J qd^-) . lam / 2 of eq. (6) [J]."""
+    a = np.empty((2, NQ))  # J M^-1
+    for r in range(2):
+        for c in range(NQ):
+            s = 0.0
+            for k in range(NQ):
+                s += jc[r, k] * minv[k, c]
+            a[r, c] = s
+    u = np.zeros(2)  # foot velocity before the impact
+    A = np.zeros((2, 2))
+    for r in range(2):
+        for k in range(NQ):
+            u[r] += jc[r, k] * v[k]
+        for c in range(2):
+            for k in range(NQ):
+                A[r, c] += a[r, k] * jc[c, k]
+    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+    lam[0] = -(A[1, 1] * u[0] - A[0, 1] * u[1]) / det
+    lam[1] = -(A[0, 0] * u[1] - A[1, 0] * u[0]) / det
+    for c in range(NQ):
+        v_plus[c] = v[c] + (a[0, c] * lam[0] + a[1, c] * lam[1])
+    return 0.5 * (u[0] * lam[0] + u[1] * lam[1])
+
+
+# ---------------------------------------------------------------- workspace kernels
+# Each takes `tab`, the address of the table (`Workspace.tab_address`): scalars are
+# cheaper to pass than arrays, and few arguments cheaper than many.
+
+
+@jit("boolean(int64, float64[:])")
+def hold_torque(tab, tau):
+    """Hold tau (5,) [N m] (into TAU) if it is finite (tau . tau finite); True if held."""
+    if not math.isfinite(_sumsq(tau, NQ)):
+        return False
+    w = _open(tab)[1]
+    for i in range(NQ):
+        w[TAU + i] = tau[i]
+    return True
+
+
+@jit("void(int64, int64)")
+def close_chain_ik(tab, s):
+    """`leg_ik` on the state at offset s, to the front foot FRONT."""
+    w = _open(tab)[1]
+    _ik(w[s : s + NQ], w[FRONT], w[FRONT + 1], w[SHANK], w[THIGH])
+
+
+def chain_code(s: int, write: bool) -> int:
+    """`close_chain_rates`'s code: the state's offset, and whether to write v3, v4."""
+    return s | int(write) << 8
+
+
+@jit("float64(int64, float64[:, ::1], int64)")
+def close_chain_rates(tab, J, code):
+    """`chain` on the state at offset s (JC, J34; v3, v4 if `write`; `chain_code`);
+    returns the sum of squares of that state (not finite when an entry is not)."""
+    w = _open(tab)[1]
+    s, write = code & 255, code >> 8 != 0
+    _chain(J, w[s + NQ : s + 2 * NQ], w[JC : JC + 2 * NQ], w[J34 : J34 + 9], write)
+    return _sumsq(w[s : s + 2 * NQ], 2 * NQ)
+
+
+@jit("void(int64, float64[::1], float64[::1], int64)")
+def double_solve(tab, drift, r, flags):
+    """Double-support qdd, lambda into ACC, LAM (`kkt_solve` or `gamma_solve` by the KKT
+    flag) from data.M, data.nle (with loads, r = rnea(q, v, 0, fext)), the held tau,
+    JC / J34 and the drift (a Motion's vector: Jdot qd = drift[0], drift[2]).
+
+    `STORE`: also keep those terms (without loads) at C_*; `CACHED`: solve from the kept
+    terms instead (drift and r unused), e.g. at a sample where a step's end had them.
+    """
+    t, w = _open(tab)
+    if flags & CACHED:
+        h = w[C_H : C_H + NQ]
+        jc, e = w[C_JC : C_JC + 2 * NQ], w[C_J34 : C_J34 + 9]
+        _solve_terms(w, w[C_M : C_M + NQ * NQ], h, h, w[C_DRIFT : C_DRIFT + 2], jc, e)
+        return
+    _double_solve(t, w, drift, r)
+    if flags & STORE:
+        M, nle = f64(t[T_M], NQ * NQ), f64(t[T_NLE], NQ)
+        for i in range(NQ * NQ):
+            w[C_M + i] = M[i]
+        for i in range(NQ):
+            w[C_H + i] = nle[i]
+        w[C_DRIFT], w[C_DRIFT + 1] = drift[0], drift[2]
+        for i in range(2 * NQ):
+            w[C_JC + i] = w[JC + i]
+        for i in range(9):
+            w[C_J34 + i] = w[J34 + i]
+
+
+@jit("int64(int64)")
+def forces(tab):
+    """Ground forces (`sample`'s) at a guard's state into FG; returns the status bits
+    FINITE, STANCE_PULLS and VIOLATED (a foot in contact pulls or leaves the friction
+    cone)."""
+    t, w = _open(tab)
+    fx, fz, lx, lz, finite = _forces(t, w)
+    w[FG], w[FG + 1], w[FG + 2], w[FG + 3] = fx, fz, lx, lz
+    return _status(w, FG, finite)
+
+
+@jit("int64(int64, float64[:], float64, int64, int64, float64, float64)")
+def sample(tab, tau, ke, flags, row_address, time, h):
+    """A control sample at x, after pinocchio's centerOfMass(q, v, qdd) there: the ground
+    forces into F (`forces`; the last ones kept if `KEEP` and the new ones are not
+    finite), its qdd (QDD0), CoM and its velocity (COM), kinetic energy `ke` [J] (KE);
+    the log row at `row_address` (if not 0; `row`) at `time` [s]. With `HOLD`, first
+    hold tau (5,) [N m] as `hold_torque` does; if it is not finite, return `NOT_HELD` and
+    do nothing else (else tau is unused). With `PREPARE`, the
+    first RK4 stage of a step of h [s] from there (`rk4_begin`, cached); with `GUARDS`
+    (double support: no foot placement needed), the guards at x with these forces (G).
+    Returns the status bits of F (FINITE: of the new forces)."""
+    t, w = _open(tab)
+    if flags & HOLD:
+        if not math.isfinite(_sumsq(tau, NQ)):
+            return NOT_HELD
+        for i in range(NQ):
+            w[TAU + i] = tau[i]
+    fx, fz, lx, lz, finite = _forces(t, w)
+    if finite or flags & KEEP == 0:
+        w[F], w[F + 1], w[F + 2], w[F + 3] = fx, fz, lx, lz
+    qdd = w[ACC : ACC + NQ] if w[DOUBLE] != 0.0 else f64(t[T_DDQ], NQ)
+    com, vcom = f64(t[T_COM], 3), f64(t[T_VCOM], 3)
+    for i in range(NQ):
+        w[QDD0 + i] = qdd[i]
+    w[COM], w[COM + 1], w[COM + 2], w[COM + 3] = com[0], com[2], vcom[0], vcom[2]
+    w[KE] = ke
+    if row_address != 0:
+        _row(w, row_address, time)
+    if flags & PREPARE:
+        _begin(w, h, True)
+    if flags & GUARDS:
+        _guards(t, w, X, F, 2)
+    return _status(w, F, finite)
+
+
+@jit("void(int64, int64, float64)")
+def row(tab, address, t):
+    """Fill the log row at `address` (`SimLog.row_address`) with the sample at time t
+    [s]: t, q, v, tau, mode, step, world CoM and its velocity, forces, kinetic and
+    potential energy (m g z_G), stance foot."""
+    _row(_open(tab)[1], address, t)
+
+
+@jit("void(int64, float64, boolean)")
+def rk4_begin(tab, h, cached):
+    """Start an RK4 step of h [s] from X: with the sample's qdd (`cached`), k1 = (v, QDD0)
+    and XS = x0 + h/2 k1 (the next stage is 1); else XS = x0 (stage 0), for the caller
+    to evaluate qdd there. The chain of XS is closed if the IK flag is set."""
+    _begin(_open(tab)[1], h, cached)
+
+
+@jit("float64(int64)")
+def rk4_stage(tab):
+    """Single support: k_i = (v, data.ddq) at XS, then the next stage state, or XN after
+    the last (returns its sum of squares, not finite when an entry is not)."""
+    t, w = _open(tab)
+    i = int(w[STAGE])
+    if not 0 <= i <= 3:  # no step begun (`rk4_begin`)
+        return _NAN
+    _stage_slope(w, i, f64(t[T_DDQ], NQ))
+    return _next_stage(w, i, w[H], False)
+
+
+@jit("int64(int64, int64)")
+def rk4_finish(tab, code):
+    """Single support: the last `rk4_stage` (XN), then, if XN is finite, its `guards`
+    (`guard_code`, without forces; pinocchio's kinematics at XN's q, which the third
+    stage set). Returns the guards' bits, or `DIVERGED` if XN is not finite."""
+    t, w = _open(tab)
+    if int(w[STAGE]) != 3 or w[DOUBLE] != 0.0:  # not the last stage of single support
+        return DIVERGED
+    _stage_slope(w, 3, f64(t[T_DDQ], NQ))
+    if not math.isfinite(_next_stage(w, 3, w[H], False)):
+        return DIVERGED
+    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3)
+
+
+@jit("float64(int64, float64[::1], float64[::1])")
+def rk4_stage_double(tab, drift, r):
+    """Double support: `double_solve` at XS, k_i = (v, ACC), then the next stage state (its
+    chain closed if the IK flag is set), or XN after the last (its chain closed)."""
+    t, w = _open(tab)
+    i = int(w[STAGE])
+    if not 0 <= i <= 3:  # no step begun (`rk4_begin`)
+        return _NAN
+    _double_solve(t, w, drift, r)
+    _stage_slope(w, i, w[ACC : ACC + NQ])
+    return _next_stage(w, i, w[H], w[IK] != 0.0 or i == 3)
+
+
+def guard_code(s: int, fo: int, commit: int, forces: bool = False) -> int:
+    """`guards`'s code: the state's offset s, the forces' offset fo, the commit mode, and
+    whether to compute the forces at s first (into FG, as `forces` does)."""
+    return s | fo << 8 | commit << 16 | int(forces) << 18
+
+
+@jit("int64(int64, int64)")
+def guards(tab, code):
+    """Guard values into GN at the state at offset s, forces at offset fo (`guard_code`;
+    with its forces flag, the forces at s are computed first, into FG), and the bit mask
+    of guards that fell from > 0 (G) to <= 0 (GN).
+
+    commit = 1 (the end of a step): with no such guard, adopt the step: X = XN, G = GN,
+    and arm the touchdown once the swing foot is above the clearance (G recomputed,
+    `ARMED` added to the result). commit = 2: G = GN (new guards at X). 0: only GN.
+    """
+    t, w = _open(tab)
+    if code >> 18 & 1:
+        fx, fz, lx, lz, _ = _forces(t, w)
+        w[FG], w[FG + 1], w[FG + 2], w[FG + 3] = fx, fz, lx, lz
+    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3)
+
+
+# ---------------------------------------------------------------- the workspace
+class Workspace:
+    """The plant's float64 workspace and the address table its kernels read.
+
+    Args:
+        biped: the plant's robot; its Data arrays are read in place (fetched once).
+
+    Attributes:
+        w: the workspace (layout: the module's offsets).
+        tab: the int64 address table (`T_*` entries); tab_address: its address, what
+            the workspace kernels take.
+        x, q, v / xs, qs, vs / xn, qn, vn: views of the states X, XS, XN.
+        tau, forces, qdd_double, lam, nle, ddq: views of TAU, F, ACC, LAM, data.nle,
+            data.ddq.
+    """
+
+    def __init__(self, biped) -> None:
+        self.w = w = np.zeros(NW)
+        self.x, self.q, self.v = w[X : X + 2 * NQ], w[X : X + NQ], w[X + NQ : X + 2 * NQ]
+        self.xs, self.qs, self.vs = w[XS : XS + 2 * NQ], w[XS : XS + NQ], w[XS + NQ : XS + 2 * NQ]
+        self.xn, self.qn, self.vn = w[XN : XN + 2 * NQ], w[XN : XN + NQ], w[XN + NQ : XN + 2 * NQ]
+        self.tau, self.forces = w[TAU : TAU + NQ], w[F : F + 4]
+        self.qdd_double, self.lam = w[ACC : ACC + NQ], w[LAM : LAM + 2]
+        p, data = biped.params, biped.data
+        w[MASS], w[GRAV], w[MG] = biped.mass, biped.g, biped.mass * biped.g
+        w[SHANK], w[THIGH] = p.shank_length, p.thigh_length
+        sw = biped.frame_ids["swing_foot"]
+        self.ddq, self.nle = data.ddq, data.nle
+        # views of pinocchio's memory, valid for the Data's lifetime (kept referenced)
+        self._data_views = (
+            data.ddq, data.com[0], data.vcom[0], data.acom[0], data.oMf[sw].translation,
+            data.M, data.nle,
+        )  # fmt: skip
+        self._terrain = (np.zeros(1), np.zeros(1))
+        self.tab = np.zeros(NT, dtype=np.int64)
+        self.tab[T_W] = addresses(w)[0]
+        self.tab[T_DDQ : T_NLE + 1] = addresses(*self._data_views)
+        self.tab_address = int(addresses(self.tab)[0])
+        self.set_terrain((), (0.0,))
+
+    def set_terrain(self, edges, heights) -> None:
+        """The piecewise-constant ground (`Terrain`'s edges and heights)."""
+        n = len(edges)
+        e, h = np.zeros(n + 1), np.zeros(n + 1)
+        e[:n], h[:] = edges, heights
+        self._terrain = (e, h)
+        self.tab[T_EDGES], self.tab[T_HEIGHTS] = addresses(e, h)
+        self.tab[T_NEDGES] = n
+
+    def set_config(self, config) -> None:
+        """The `SimConfig` settings the kernels read."""
+        w = self.w
+        w[MU], w[CLEARANCE], w[FALL_HEIGHT] = config.mu, config.clearance, config.fall_height
+        w[GROUND_TOL] = config.ground_tolerance
+        w[TERMINAL], w[FORCE_TAKEOFF] = config.terminal_guards, config.force_takeoff
+        w[STRICT_UNI], w[STRICT_FRIC] = config.strict_unilateral, config.strict_friction
+        w[KKT] = config.double_support == "kkt"
+
+    def guard_values(self) -> list[float]:
+        """The guard values last computed (GN), as floats."""
+        return self.w[GN : GN + NG].tolist()

@@ -181,7 +181,8 @@ class WalkingParams:
 
     Attributes:
         solver: ``fl``, ``nullspace``, ``wqp`` or ``hqp``.
-        backend: QP backend of ``wqp``/``hqp`` (``proxqp`` or any qpsolvers name).
+        backend: QP backend of ``wqp``/``hqp`` (``daqp``, the solvers' default; ``proxqp``;
+            or any qpsolvers name).
         k_E: energy gain of eq. (15) [1/s]; 0 disables the energy law.
         E_d: desired SLIP energy [J]; None = the template's energy (Table I).
         clearance: swing-foot raise at mid swing [m].
@@ -221,7 +222,7 @@ class WalkingParams:
     """
 
     solver: str = "fl"
-    backend: str = "proxqp"
+    backend: str = "daqp"
     k_E: float = 5.0
     E_d: float | None = None
     clearance: float = 0.05

@@ -560,8 +560,13 @@ def test_hqp_locks_the_torque_tasks_of_a_higher_level() -> None:
 
     assert level0_cost(sol) == pytest.approx(level0_cost(alone), rel=1e-6, abs=1e-8)
     np.testing.assert_allclose(sol.tau, alone.tau, atol=1e-5)  # the torque rows are locked
+    # level 0 fixes every torque (its torque task weighs all five), so level 1 can change
+    # nothing: unlocked rows would let it move the foot towards its target
     eq = foot.compute(s)
-    assert np.linalg.norm(eq.residual(sol.qdd)) < np.linalg.norm(eq.residual(alone.qdd))
+    residual = np.linalg.norm(eq.residual(sol.qdd))
+    assert residual == pytest.approx(np.linalg.norm(eq.residual(alone.qdd)), rel=1e-9)
+    unlocked = get_solver("wqp").solve(Stack().add(com).add(foot, weight=1e3), s)
+    assert np.linalg.norm(eq.residual(unlocked.qdd)) < 0.5 * residual
     # two torque tasks on the top level: each has its own block of lock rows
     low = TorqueTask("low", weights=1.0, na=5, target=(-5.0, 3.0, 0.0, 2.0, 1.0))
     top2 = Stack().add(com).add(torque).add(low)

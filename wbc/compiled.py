@@ -31,6 +31,7 @@ KERNEL_MODULES = (
     "wbc.kernels.contacts",
     "wbc.kernels.fl",
     "wbc.kernels.nullspace",
+    "wbc.kernels.qp",
     "wbc.tasks.kernels",
     "wbc.tasks.paper_kernels",
     "wbc.sim.plant_kernels",

@@ -27,7 +27,7 @@ HELP = "walk the biped on the bipedal SLIP template with one solver"
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the options of `wbc walk`."""
     parser.add_argument("--solver", default="fl", help="fl, nullspace, wqp or hqp (default fl)")
-    parser.add_argument("--backend", default="proxqp", help="QP backend of wqp/hqp")
+    parser.add_argument("--backend", default="daqp", help="QP backend of wqp/hqp")
     parser.add_argument(
         "--steps", type=count(1, 10**5), default=10, metavar="N", help="steps (default 10)"
     )

@@ -7,6 +7,7 @@ against the tests that should catch it (by hand, not in CI):
 
     python tests/mutation/kernel_bugs.py            # every bug, prints killed/SURVIVED
     python tests/mutation/kernel_bugs.py --list
+    python tests/mutation/kernel_bugs.py 2 4          # only these bugs
 
 A bug is applied to the source (one exact, unique string replacement), the tests run
 in a subprocess (the kernel cache is keyed by a digest of the kernel sources, so the
@@ -69,9 +70,11 @@ def run(bug: tuple) -> bool:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--list", action="store_true", help="list the bugs and exit")
+    parser.add_argument("only", nargs="*", type=int, help="run only these bugs (indices)")
     args = parser.parse_args()
     survived = 0
-    for i, bug in enumerate(BUGS):
+    chosen = [(i, b) for i, b in enumerate(BUGS) if not args.only or i in args.only]
+    for i, bug in chosen:
         if args.list:
             print(f"{i:2d} {bug[0]}: {bug[4]}")
             continue
@@ -79,7 +82,7 @@ def main() -> int:
         survived += not killed
         print(f"{i:2d} {'killed  ' if killed else 'SURVIVED'} {bug[0]}: {bug[4]}", flush=True)
     if not args.list:
-        print(f"{len(BUGS) - survived}/{len(BUGS)} killed")
+        print(f"{len(chosen) - survived}/{len(chosen)} killed")
     return 1 if survived else 0
 
 

@@ -17,7 +17,9 @@ from numba.extending import intrinsic
 
 
 @intrinsic
-def _voidptr(typingctx, address):  # pragma: no cover - runs inside numba
+def voidptr(typingctx, address):  # pragma: no cover - runs inside numba
+    """The address (int64) as a void pointer."""
+
     def codegen(context, builder, signature, args):
         return builder.inttoptr(args[0], cgutils.voidptr_t)
 
@@ -27,19 +29,19 @@ def _voidptr(typingctx, address):  # pragma: no cover - runs inside numba
 @numba.njit(inline="always")
 def f64(address, n):  # pragma: no cover - inlined into kernels
     """The float64 vector (n,) at `address`."""
-    return numba.carray(_voidptr(address), (n,), np.float64)
+    return numba.carray(voidptr(address), (n,), np.float64)
 
 
 @numba.njit(inline="always")
 def f64_2d(address, rows, cols):  # pragma: no cover - inlined into kernels
     """The C-ordered float64 matrix (rows, cols) at `address`."""
-    return numba.carray(_voidptr(address), (rows, cols), np.float64)
+    return numba.carray(voidptr(address), (rows, cols), np.float64)
 
 
 @numba.njit(inline="always")
 def i64(address, n):  # pragma: no cover - inlined into kernels
     """The int64 vector (n,) at `address`."""
-    return numba.carray(_voidptr(address), (n,), np.int64)
+    return numba.carray(voidptr(address), (n,), np.int64)
 
 
 def address(array: np.ndarray) -> int:
@@ -55,6 +57,12 @@ def addresses(*arrays: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(inline="always")
+def i32(address, n):  # pragma: no cover - inlined into kernels
+    """The int32 vector (n,) at `address`."""
+    return numba.carray(voidptr(address), (n,), np.int32)
+
+
+@numba.njit(inline="always")
 def i64_2d(address, rows, cols):  # pragma: no cover - inlined into kernels
     """The C-ordered int64 matrix (rows, cols) at `address`."""
-    return numba.carray(_voidptr(address), (rows, cols), np.int64)
+    return numba.carray(voidptr(address), (rows, cols), np.int64)

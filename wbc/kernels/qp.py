@@ -57,6 +57,10 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from wbc.compiled import jit
+from wbc.kernels.memory import f64 as _v
+from wbc.kernels.memory import f64_2d as _m
+from wbc.kernels.memory import i32 as _i32
+from wbc.kernels.memory import i64 as _iv
 
 # inputs are read through read-only typed views (they accept writable arrays too, and
 # any strides: the State's and the stack's arrays are often views, some read-only)
@@ -108,14 +112,6 @@ OK, SINGULAR_CONTACTS, INCONSISTENT, NOT_CONVEX, FIXED_ROW_VIOLATED = 0, 2, 3, 4
 
 
 @intrinsic
-def _ptr(typingctx, address):  # pragma: no cover - runs inside numba
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-
-    return types.voidptr(types.int64), codegen
-
-
-@intrinsic
 def _call3(typingctx, fn, a, b, c):  # pragma: no cover - runs inside numba
     """Call the C function void fn(void*, void*, void*) at address `fn`."""
 
@@ -127,26 +123,6 @@ def _call3(typingctx, fn, a, b, c):  # pragma: no cover - runs inside numba
         return context.get_dummy_value()
 
     return types.void(types.int64, types.int64, types.int64, types.int64), codegen
-
-
-@numba.njit(inline="always")
-def _v(address, n):  # pragma: no cover - inlined into kernels
-    return numba.carray(_ptr(address), (n,), np.float64)
-
-
-@numba.njit(inline="always")
-def _m(address, rows, cols):  # pragma: no cover - inlined into kernels
-    return numba.carray(_ptr(address), (rows, cols), np.float64)
-
-
-@numba.njit(inline="always")
-def _iv(address, n):  # pragma: no cover - inlined into kernels
-    return numba.carray(_ptr(address), (n,), np.int64)
-
-
-@numba.njit(inline="always")
-def _i32(address, n):  # pragma: no cover - inlined into kernels
-    return numba.carray(_ptr(address), (n,), np.int32)
 
 
 # ---------------------------------------------------------------- small linear algebra

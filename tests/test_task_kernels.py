@@ -9,6 +9,7 @@ planar biped and pinocchio's 3-D floating-base humanoid) are covered.
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pinocchio as pin
@@ -101,3 +102,17 @@ def test_kernel_layout_follows_the_robot() -> None:
         s = r.update(q, v)
         np.testing.assert_allclose(stack.compute(s).error, task.compute(s).error, atol=1e-15)
     assert program.frame_offset(robot, "swing_foot") != program.frame_offset(other, "swing_foot")
+
+
+def test_orientation_error_is_wrapped_to_minus_pi_pi() -> None:
+    """Targets more than pi away: the kernel's error wraps as the Python task's does."""
+    robot, q, v = _biped()
+    state = robot.update(q, v)
+    task = OrientationTask("t", frame="hip", kp=1.0)
+    theta = task.angle(state)
+    for offset in (3.0, -3.0, 3.5, -3.5, 6.0, -9.0):
+        task.target = theta + offset
+        e = Stack().add(task).compute(state).error[0]
+        assert -math.pi <= e < math.pi
+        assert e == pytest.approx((-offset + math.pi) % (2.0 * math.pi) - math.pi, abs=1e-12)
+        assert e == pytest.approx(task.compute(state).error[0], abs=1e-12)

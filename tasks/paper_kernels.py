@@ -12,7 +12,8 @@ kernel_params are those of `wbc.tasks.kinds` (SLIP_*, SWING_*, TRUNK_*, SA_*).
 * SLIP_COM (`SlipComTask`): ints = (com, com_vel, com_drift, J_com offsets, a, b).
   e = x_G, J = J_com rows, bias = Jcom_dot v rows; a_ff = the SLIP acceleration of
   eq. (17) with the energy law's Delta g (eq. (14)-(16)), f_ff = m (a_ff - g0), v_d = 0.
-  The feet are points in kernel_params, or frames of the State (their offsets).
+  The feet are points in kernel_params, or frames of the State (their offsets); with
+  push only, a leg at least l0 long carries no force and no elastic energy.
 * SWING_FOOT (`SwingFootTask`): ints = (com, com_drift, J_com, v offsets, a, b, foot
   frame, stance frame). xi = x_F - x_G - Pi(beta), J and bias through beta(x_G) and
   the clamped spline Pi(s) of kernel_params (lead-in before s = 0, hold from s = 1);
@@ -49,6 +50,7 @@ from wbc.tasks.kinds import (
     SLIP_L0,
     SLIP_M,
     SLIP_NFEET,
+    SLIP_PUSH,
     SLIP_SIZE,
     SLIP_VMIN,
     SWING_BETA0,
@@ -107,23 +109,25 @@ def _slip_com(buf, R, r0, p, ints, nv):  # pragma: no cover - inlined into the k
     x, z = buf[com + a], buf[com + b]
     k, l0, m, g = p[SLIP_K], p[SLIP_L0], p[SLIP_M], p[SLIP_G]
     n = abs(int(p[SLIP_NFEET]))
+    push_only = p[SLIP_PUSH] != 0.0
+    elastic = 0.0  # slip_energy's springs
+    fx = fz = 0.0  # slip_acceleration's
+    for i in range(n):
+        px, pz = _foot(buf, p, i, a, b)
+        length = math.hypot(x - px, z - pz)
+        if push_only and length >= l0:  # the leg has left the ground
+            continue
+        elastic += 0.5 * k * (l0 - length) ** 2
+        f_x, f_z = spring_force(k, l0, x - px, z - pz)
+        fx, fz = fx + f_x, fz + f_z
     gx, gz = 0.0, -g  # g0 + Delta g
     if p[SLIP_ENERGY] != 0.0:
         vx, vz = buf[vel + a], buf[vel + b]
-        elastic = 0.0  # slip_energy
-        for i in range(n):
-            px, pz = _foot(buf, p, i, a, b)
-            elastic += 0.5 * k * (l0 - math.hypot(x - px, z - pz)) ** 2
         energy = 0.5 * m * (vx * vx + vz * vz) + m * g * z + elastic
         s = dg_scale(m, vx, vz, energy, p[SLIP_ED], p[SLIP_KE], p[SLIP_VMIN])
         gx, gz = gx + s * vx, gz + s * vz
     else:
         gx, gz = gx + 0.0, gz + 0.0
-    fx = fz = 0.0  # slip_acceleration
-    for i in range(n):
-        px, pz = _foot(buf, p, i, a, b)
-        f_x, f_z = spring_force(k, l0, x - px, z - pz)
-        fx, fz = fx + f_x, fz + f_z
     acc = (fx / m + gx, fz / m + gz)
     force = (m * (acc[0] - 0.0), m * (acc[1] + g))  # m (acc - g0)
     for r in range(2):

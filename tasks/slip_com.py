@@ -10,13 +10,15 @@ the active virtual legs.
 There is no position error and no PD term. All vectors are planar, (x, z) in the
 model frame (the fixed base: the stance foot, on the ground z = 0).
 
-Which feet. Per tick the task takes the virtual legs' feet from
-``state.info["slip_feet"]`` (a sequence of (x, z) points [m]) when the walking
-controller puts them there (it knows the template's phase: e.g. the rear virtual
-leg lets go when its spring reaches l0, which need not coincide with the robot's
-contact events). Without that key the feet are the contact points of the State: the
-fixed base frame (``stance_frame``) plus every active contact (`State.contacts`),
-so double support gives two springs.
+Which feet, in this order: ``state.info["slip_feet"]`` (a sequence of (x, z) points
+[m]) when the caller puts them there for one tick; else the points given by
+`SlipComTask.set_feet`, kept until changed (the walking controller's virtual feet:
+it knows the template's phase, e.g. the rear virtual leg lets go when its spring
+reaches l0, which need not coincide with the robot's contact events); else the
+contact points of the State: the fixed base frame (``stance_frame``) plus every
+active contact (`State.contacts`), so double support gives two springs. With
+``push_only`` a virtual leg whose length reaches l0 carries no force and no elastic
+energy: the template's legs leave the ground there, its springs only push.
 
 This module also holds `gravity_projection`, the task-space gravity force g_x of
 eq. (23) used by the swing-foot and trunk tasks, because its "nullspace" option is
@@ -228,8 +230,10 @@ class SlipComTask(Task):
             (k_E, E_d, v_min); None (or k_E = 0) is the pure SLIP.
         plane: axes (horizontal, vertical) of the sagittal plane in 3-D vectors.
         stance_frame: frame of the fixed-base foot, used when the State's info has no
-            ``feet_key``.
+            ``feet_key`` and no feet are set (`set_feet`).
         feet_key: key of `State.info` holding the virtual legs' feet.
+        push_only: legs at least l0 long are inactive (module docstring); off by default,
+            so that every given foot pulls or pushes as eq. (1) says.
     """
 
     def __init__(
@@ -241,11 +245,15 @@ class SlipComTask(Task):
         plane: Sequence[int] = PLANE,
         stance_frame: str = "stance_foot",
         feet_key: str = "slip_feet",
+        push_only: bool = False,
     ) -> None:
         super().__init__(name, 2)
         self.kernel_params = np.zeros(kinds.SLIP_SIZE)
         self._settings: object = None  # the energy settings in kernel_params
         self._feet_frames: tuple | None = None  # (contact set, robot, stance frame, offsets)
+        self._fixed: tuple[np.ndarray, ...] | None = None  # `set_feet`
+        self._written: object = None  # the fixed feet in kernel_params, if they are there
+        self.push_only = push_only
         if isinstance(slip, Mapping):
             slip = _from_mapping(SlipParams, "slip", slip)
         if isinstance(energy, Mapping):
@@ -257,6 +265,28 @@ class SlipComTask(Task):
         self.feet_key = checks.text("feet_key", feet_key)
 
     row_kernel = "wbc.tasks.paper_kernels:rows"
+
+    @property
+    def push_only(self) -> bool:
+        """Whether a virtual leg at least l0 long is inactive (module docstring)."""
+        return self.kernel_params[kinds.SLIP_PUSH] != 0.0
+
+    @push_only.setter
+    def push_only(self, value: bool) -> None:
+        self.kernel_params[kinds.SLIP_PUSH] = float(checks.flag("push_only", value))
+
+    def set_feet(self, feet: Sequence | None) -> None:
+        """Use the feet (x, z) [m] (at most `kinds.SLIP_MAX_FEET`) at every tick until
+        the next call; None goes back to the State's contact frames (module docstring)."""
+        if feet is None:
+            self._fixed = None
+            return
+        if not isinstance(feet, Sequence) or len(feet) > kinds.SLIP_MAX_FEET:
+            raise InvalidParameterError(
+                f"{self.name}: feet must be a sequence of at most {kinds.SLIP_MAX_FEET} "
+                f"(x, z) points, got {feet!r}"
+            )
+        self._fixed = tuple(np.array(_xz(f)) for f in feet)
 
     @property
     def slip(self) -> SlipParams:
@@ -319,21 +349,16 @@ class SlipComTask(Task):
             self._write_energy()
         info = state.info
         if self.feet_key in info:
-            feet = info[self.feet_key]
-            n = len(feet)
-            if n > kinds.SLIP_MAX_FEET:
-                raise InvalidParameterError(
-                    f"{self.name}: at most {kinds.SLIP_MAX_FEET} feet, got {n}"
-                )
-            p[kinds.SLIP_NFEET] = n
-            i = kinds.SLIP_FEET
-            for f in feet:
-                x, z = f.tolist() if type(f) is np.ndarray and f.shape == (2,) else _xz(f)
-                if not (math.isfinite(x) and math.isfinite(z)):
-                    _xz(f)  # raises as the Python path does
-                p[i], p[i + 1] = x, z
-                i += 2
+            self._write_points(info[self.feet_key])
+            self._written = None
             return
+        fixed = self._fixed
+        if fixed is not None:
+            if self._written is not fixed:
+                self._write_points(fixed)
+                self._written = fixed
+            return
+        self._written = None
         # the stance frame and the active contacts: their offsets in the State buffer
         cached, cs = self._feet_frames, state.contact_set
         if (
@@ -353,13 +378,39 @@ class SlipComTask(Task):
         p[kinds.SLIP_NFEET] = -offsets.shape[0]
         p[kinds.SLIP_FEET : kinds.SLIP_FEET + offsets.shape[0]] = offsets
 
+    def _write_points(self, feet: Sequence) -> None:
+        """The feet (x, z) points into kernel_params (checked as the Python path checks)."""
+        p, n = self.kernel_params, len(feet)
+        if n > kinds.SLIP_MAX_FEET:
+            raise InvalidParameterError(f"{self.name}: at most {kinds.SLIP_MAX_FEET} feet, got {n}")
+        p[kinds.SLIP_NFEET] = n
+        i = kinds.SLIP_FEET
+        for f in feet:
+            x, z = f.tolist() if type(f) is np.ndarray and f.shape == (2,) else _xz(f)
+            if not (math.isfinite(x) and math.isfinite(z)):
+                _xz(f)  # raises as the Python path does
+            p[i], p[i + 1] = x, z
+            i += 2
+
     def feet(self, state: State) -> list[np.ndarray]:
-        """The active virtual legs' feet (x, z) [m] at this tick (module docstring)."""
+        """The virtual legs' feet (x, z) [m] at this tick, active or not (module
+        docstring; `active_feet` leaves out the legs ``push_only`` makes inactive)."""
         if self.feet_key in state.info:
             return [np.asarray(f, dtype=float) for f in state.info[self.feet_key]]
+        if self._fixed is not None:
+            return list(self._fixed)
         p = list(self.plane)
         frames = [self.stance_frame, *(c.frame for c in state.contacts)]
         return [state.frame(f).pos[p] for f in frames]
+
+    def active_feet(self, state: State) -> list[np.ndarray]:
+        """The feet of the legs that carry a spring force at this tick."""
+        feet = self.feet(state)
+        if not self.push_only:
+            return feet
+        x, z = state.com[list(self.plane)].tolist()
+        l0 = self.slip.l0
+        return [f for f in feet if math.hypot(x - f[0], z - f[1]) < l0]
 
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         x, _, J, drift = com_rows(state, self.plane)
@@ -368,7 +419,7 @@ class SlipComTask(Task):
     def feedforward(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         rows = plane_rows(self.plane)
         x, v = state.com[rows], state.com_vel[rows]
-        feet = self.feet(state)
+        feet = self.active_feet(state)
         g0 = np.array([0.0, -self.slip.g])
         dg = np.zeros(2) if self.energy is None else self.energy.offset(self.slip, x, v, feet)
         acc = slip_acceleration(self.slip, x, feet, g0 + dg)

@@ -61,20 +61,22 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from wbc import checks
+from wbc import checks, compiled
 from wbc.constraints import FrictionCone, NormalForce, TorqueLimit
 from wbc.exceptions import InvalidParameterError, SimulationError, UnknownNameError
+from wbc.kernels import memory
 from wbc.model import Contact, RobotModel
 from wbc.sim.biped import Biped
 from wbc.sim.biped_model import FRAMES, BipedParams, build_model
 from wbc.sim.clik import initial_state as clik_initial_state
 from wbc.sim.interface import ControlOutput, Mode, SimState, takeoff_state
 from wbc.sim.slip import simulate
-from wbc.sim.slip_model import EnergyControl, SlipParams, spring_force, spring_kernel, vlo_state
+from wbc.sim.slip_model import EnergyControl, SlipParams, spring_kernel, vlo_state
 from wbc.sim.slip_poincare import FixedPoint, find_fixed_points
 from wbc.solvers import available_backends, available_solvers, get_solver
 from wbc.stack import Stack
 from wbc.task import PD_GAINS
+from wbc.tasks import kinds
 from wbc.tasks.energy import EnergyController
 from wbc.tasks.singularity import SingularityAvoidanceTask
 from wbc.tasks.slip_com import SlipComTask
@@ -83,6 +85,7 @@ from wbc.tasks.torque_distribution import TorqueDistributionTask
 from wbc.tasks.trunk import TrunkOrientationTask
 
 _DOUBLE, _SINGLE = ("swing_foot",), ()  # the active contacts of each phase
+_NO_FOOT = (math.nan, math.nan)  # the front foot of a single-support log row
 _ORIGIN = checks.readonly(np.zeros(2))  # the stance foot: the model frame's origin
 #: the registered solvers (`wbc.solvers.available_solvers`), in table order
 SOLVER_NAMES = tuple(available_solvers())
@@ -329,10 +332,10 @@ class WalkingParams:
 class ControllerLog:
     """Per-tick record of the controller (the plant logs its own).
 
-    Each tick appends one row of what the controller saw (time, phase, the CoM state and
-    each physical leg's virtual foot, if its spring is active) and its solve time; the
-    SLIP energy and the spring forces are derived from those rows on access, after the
-    run, not in the control loop.
+    Each tick appends one row of what the controller saw (time, phase, stance leg, the
+    CoM state and the front virtual foot) and its solve time; which springs were active,
+    the SLIP energy and the spring forces are derived from those rows on access, after
+    the run, not in the control loop.
 
     Fields (arrays, one entry per tick): t [s]; phase (1 single, 2 double);
     slip_energy [J] of the robot's CoM state with its active springs (`slip_energy`);
@@ -345,9 +348,10 @@ class ControllerLog:
     """
 
     FIELDS = ("t", "phase", "slip_energy", "leg_force", "solve_time")
-    #: columns of a row: t, phase, x, z, vx, vz, then per physical leg (active, foot
-    #: x, foot z), then the solve time
-    _T, _PHASE, _X, _V, _LEGS, _SOLVE = 0, 1, slice(2, 4), slice(4, 6), (6, 9), 12
+    #: columns of a row: t, phase, stance leg, x, z, vx, vz, the front foot (x, z) (NaN
+    #: in single support), the solve time; the stance foot is the model frame's origin
+    _T, _PHASE, _LEG, _X, _V, _FRONT, _SOLVE = 0, 1, 2, slice(3, 5), slice(5, 7), slice(7, 9), 9
+    _WIDTH = 10
 
     def __init__(self, slip: SlipParams, max_len: int | None = None) -> None:
         self.slip = slip
@@ -361,17 +365,23 @@ class ControllerLog:
         return len(self._rows)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every field as an array (derived quantities computed here, vectorized)."""
-        rows = np.array(self._rows, dtype=float).reshape(len(self._rows), 13)
+        """Every field as an array (derived quantities computed here, vectorized).
+
+        A virtual leg is active while it is shorter than l0 (the springs push only: the
+        rule of the SLIP task, `SlipComTask.push_only`)."""
+        rows = np.array(self._rows, dtype=float).reshape(len(self._rows), self._WIDTH)
         p = self.slip
-        x, z = rows[:, 2], rows[:, 3]
-        vx, vz = rows[:, 4], rows[:, 5]
+        (x, z), (vx, vz) = rows[:, self._X].T, rows[:, self._V].T
         energy = 0.5 * p.m * (vx * vx + vz * vz) + p.m * p.g * z
         force = np.zeros((len(rows), 2))
-        for leg, col in enumerate(self._LEGS):
-            on = rows[:, col] > 0.0
-            dx, dz = x[on] - rows[on, col + 1], z[on] - rows[on, col + 2]
-            _, force[on, leg], elastic = spring_kernel(p.k, p.l0, dx, dz)
+        stance = rows[:, self._LEG].astype(int)
+        feet = (np.zeros((len(rows), 2)), rows[:, self._FRONT])  # stance, front
+        for foot, leg in zip(feet, (stance, 1 - stance), strict=True):
+            dx, dz = x - foot[:, 0], z - foot[:, 1]
+            with np.errstate(invalid="ignore"):  # NaN: no front foot
+                on = np.hypot(dx, dz) < p.l0
+            _, f_z, elastic = spring_kernel(p.k, p.l0, dx[on], dz[on])
+            force[np.flatnonzero(on), leg[on]] = f_z
             energy[on] += elastic
         return {
             "t": rows[:, self._T].copy(),
@@ -424,7 +434,7 @@ class WalkingController:
             base_contact=Contact("stance_foot", axes=(0, 2), mu=p.mu),
         )
         self.energy = EnergyController(p.k_E, self.slip.E if p.E_d is None else p.E_d)
-        self.com = SlipComTask(slip=self.slip, energy=self.energy)
+        self.com = SlipComTask(slip=self.slip, energy=self.energy, push_only=True)
         self.swing = SwingFootTask(
             alpha=self.slip.alpha, l0=self.slip.l0, beta_td=self.gait.beta_touchdown
         )
@@ -435,8 +445,17 @@ class WalkingController:
         )
         self.distribution = TorqueDistributionTask()
         self.log = ControllerLog(self.slip, max_len=log_length)
+        self._double_support = compiled.kernel("wbc.tasks.walking_kernels:double_support")
+        cs, lay = self.robot.contact_set(_DOUBLE), self.robot.layout
+        self._ds_tab = np.array([lay.nv, cs.k, len(cs.contacts), memory.address(cs.kernel_table),
+                                 lay.com.start, lay.J_com.start, lay.com_drift.start],
+                                dtype=np.int64)  # fmt: skip
+        self._ds_par = np.zeros(kinds.WALK_SIZE)
+        self._ds_par[kinds.WALK_M : kinds.WALK_L0 + 1] = (self.slip.m, self.slip.g, self.slip.k,
+                                                          self.slip.l0)  # fmt: skip
         self._mode: Mode | None = None  # the phase of the last tick's stack
         self._leg = 0  # physical stance leg of the last tick's stack (`SimState.stance_leg`)
+        self._feet: tuple = (None, None, None, None)  # `virtual_feet`: front, stance, mode, feet
         self.solver = None
         self.set_params(p)
         self._plan_initial_swing()
@@ -474,7 +493,8 @@ class WalkingController:
             options = {"backend": p.backend} if p.solver in ("wqp", "hqp") else {}
             self.solver = get_solver(p.solver, **options)
         self.stacks = {m: self._stack(m) for m in (Mode.SINGLE, Mode.DOUBLE)}
-        self._redistributes = p.solver in ("fl", "nullspace")
+        slip = p.distribution == "slip" and p.solver in ("fl", "nullspace")
+        self._ds_par[kinds.WALK_SLIP] = float(slip)
         return p
 
     # -------------------------------------------------------------- stacks per phase
@@ -564,10 +584,18 @@ class WalkingController:
 
     # ---------------------------------------------------------------------- per tick
     def virtual_feet(self, s: SimState) -> list[np.ndarray]:
-        """Feet of the active virtual legs in the model frame (stance foot first)."""
+        """Feet of the virtual legs in the model frame (stance foot first): the SLIP
+        task's feet (`SlipComTask.set_feet`, set when they change; its springs push
+        only, so a leg as long as l0 is inactive)."""
+        last = self._feet
+        if s.front_foot is last[0] and s.stance_foot is last[1] and s.mode is last[2]:
+            return last[3]
         feet = [_ORIGIN]
         if s.mode is Mode.DOUBLE and s.front_foot is not None:
             feet.append(np.asarray(s.front_foot) - np.asarray(s.stance_foot))
+            self._ds_par[kinds.WALK_FRONT_X : kinds.WALK_FRONT_Z + 1] = feet[1]
+        self.com.set_feet(feet)
+        self._feet = (s.front_foot, s.stance_foot, s.mode, feet)
         return feet
 
     def __call__(self, t: float, s: SimState) -> ControlOutput:
@@ -580,14 +608,14 @@ class WalkingController:
         its rear foot. Per-leg logs follow the measured `SimState.stance_leg`.
         """
         t0 = time.perf_counter()
-        feet = self.virtual_feet(s)
         takeoff = False
         if s.mode is Mode.DOUBLE:
+            feet = self.virtual_feet(s)
             state = self.robot.update(s.q, s.v, _DOUBLE, t)
-            takeoff = self._length(state, feet[0]) >= self.slip.l0
+            takeoff = self._length(state, _ORIGIN) >= self.slip.l0
             if not takeoff:
                 self._leg = s.stance_leg
-                tau, active, rear = self._solve_double(state, feet)
+                tau, rear = self._solve_double(state)
                 # the rear foot lets go when the ground would have to pull it
                 takeoff = rear < self.params.min_normal_force
         if takeoff:  # relabelled: the front foot becomes the stance foot, the origin
@@ -595,57 +623,31 @@ class WalkingController:
         if s.mode is Mode.SINGLE:
             self._leg, feet = s.stance_leg, self.virtual_feet(s)
             state = self.robot.update(s.q, s.v, _SINGLE, t)
-            tau, active = self._solve(state, Mode.SINGLE, feet)[1:]
-        self._record(t, state, feet, active, time.perf_counter() - t0)
+            tau = self._solve(state, Mode.SINGLE).tau
+        self._record(t, state, feet, time.perf_counter() - t0)
         return ControlOutput(tau=tau, request_takeoff=takeoff)
 
-    def _solve(self, state, mode: Mode, feet: list[np.ndarray]):
-        """(Solution, tau, active virtual feet) of the phase's stack at `state`."""
-        com = state.com
-        # springs push only: a virtual leg longer than l0 carries no force
-        l0 = self.slip.l0
-        active = [f for f in feet if math.hypot(com[0] - f[0], com[2] - f[1]) < l0]
-        state.info["slip_feet"] = active
+    def _solve(self, state, mode: Mode):
+        """The Solution of the phase's stack at `state`."""
         if self._mode is Mode.DOUBLE and mode is Mode.SINGLE:  # a take-off: new swing
             self._start_swing(state)
         self._mode = mode
-        sol = self.solver.solve(self.stacks[mode], state)
-        return sol, sol.tau, active
+        return self.solver.solve(self.stacks[mode], state)
 
-    def _solve_double(self, state, feet: list[np.ndarray]):
-        """(tau, active virtual feet, the rear foot's normal force [N]) in double support.
+    def _solve_double(self, state) -> tuple[np.ndarray, float]:
+        """(tau, the rear foot's normal force [N]) in double support.
 
         The rear (base) foot's force follows from the motion and the front foot's force
         (`State.force_map`): the QP solvers' x holds both (it satisfies the dynamics);
         for `fl` and `nullspace` they are those of their torques (`Solution.x`), and the
-        "slip" distribution changes the front force only (`_slip_distribution`).
+        "slip" distribution shifts tau within the family of eq. (27) so that the front
+        foot's ground force equals the front virtual spring's (the SLIP's own GRF:
+        never pulling, zero at touchdown). Both in `wbc.tasks.walking_kernels`.
         """
-        sol, tau, active = self._solve(state, Mode.DOUBLE, feet)
-        x = sol.x
-        if self.params.distribution == "slip" and self._redistributes:
-            front = feet[1] if len(feet) > 1 else None
-            tau, x = self._slip_distribution(state, x, front)
-        A, b = state.force_map(state.base_contact.frame)
-        return tau, active, float(A[-1].dot(x) + b[-1])  # axes (0, 2): z last
-
-    def _slip_distribution(self, state, x: np.ndarray, front) -> tuple[np.ndarray, np.ndarray]:
-        """Shift tau within the family of eq. (27) so that the front foot's ground force
-        equals the front virtual spring's force (the SLIP's own GRF); returns the new
-        tau and x = [qdd; tau; lambda].
-
-        Every torque tau0 + Jc^T mu yields the same motion, and the contact force
-        lambda(tau0) - mu, where lambda(tau) = -(Jc M^-1 Jc^T)^-1 (Jc M^-1 (tau - h)
-        + Jcdot v) (`wbc.reduced.forward_dynamics`; x of the solution holds
-        lambda(tau0)). Choosing mu = lambda(tau0) - f_spring gives lambda = f_spring,
-        which never pulls (springs only push) and starts from zero at touchdown.
-        """
-        com = state.com
-        f_ref = np.zeros(2)
-        if front is not None and math.hypot(com[0] - front[0], com[2] - front[1]) < self.slip.l0:
-            f_ref = spring_force(self.slip, com[[0, 2]], front)
-        nv = state.nv
-        tau = x[nv : 2 * nv] + state.Jc.T.dot(x[2 * nv :] - f_ref)
-        return tau, np.concatenate((x[:nv], tau, f_ref))
+        sol = self._solve(state, Mode.DOUBLE)
+        tau = np.empty(state.nv)
+        rear = self._double_support(state.buf, sol.x, self._ds_tab, self._ds_par, tau)
+        return tau, rear
 
     @staticmethod
     def _length(state, foot: np.ndarray) -> float:
@@ -653,16 +655,14 @@ class WalkingController:
         com = state.com
         return math.hypot(com[0] - foot[0], com[2] - foot[1])
 
-    def _record(self, t, state, feet, active, solve_time) -> None:
-        """One row of `ControllerLog`: the CoM state and each physical leg's virtual
-        foot (active or not), in the model frame."""
+    def _record(self, t, state, feet, solve_time) -> None:
+        """One row of `ControllerLog`: the phase, the stance leg, the CoM state and the
+        front virtual foot (NaN in single support), in the model frame."""
         o = state.layout.com.start  # com (3) then com_vel (3) in the State's buffer
         x, _, z, vx, _, vz = state.buf[o : o + 6].tolist()
-        legs = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        for foot, leg in zip(feet, (self._leg, 1 - self._leg)[: len(feet)], strict=True):
-            if any(foot is f for f in active):
-                legs[3 * leg : 3 * leg + 3] = (1.0, *foot.tolist())
-        self.log.append((t, float(self._mode), x, z, vx, vz, *legs, solve_time))
+        fx, fz = feet[1].tolist() if len(feet) > 1 else _NO_FOOT
+        self.log.append((t, float(self._mode), float(self._leg), x, z, vx, vz, fx, fz,
+                         solve_time))  # fmt: skip
 
 
 def initial_state(controller: WalkingController) -> SimState:

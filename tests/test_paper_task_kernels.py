@@ -173,20 +173,33 @@ class Probes:
         self._singularity(rec, state)
 
     def _slip(self, rec: Record, state) -> None:
+        """Each SLIP task with each source of feet: the contact frames, `State.info`, and
+        the controller's virtual feet set on the task (with and without push-only)."""
         slow = state.robot.update(
             state.q, 0.01 * state.v, contacts=state.contact_set.names, t=state.t, info=state.info
         )
         if np.linalg.norm(slow.com_vel[[0, 2]]) < 0.1:
             rec.count("slip |v| < v_min")
+        feet = self.c.com.feet(state)  # the controller's (set_feet, push-only)
         for s in (state, slow):
+            x, z = s.com[[0, 2]]
+            inactive = sum(math.hypot(x - f[0], z - f[1]) >= self.c.slip.l0 for f in feet)
             for label, task in self.slips.items():
                 rec.compare(label, self.stack(task), s)
-                feet = s.info.pop("slip_feet", None)
-                rec.compare(label + " (contact frames)", self.stack(task), s)
+                if task is self.c.com:
+                    continue
                 rec.count(f"slip frames, {1 + s.nk // 2} feet")
-                if feet is not None:
-                    s.info["slip_feet"] = feet
-                    rec.count(f"slip info, {len(feet)} feet")
+                s.info["slip_feet"] = feet
+                rec.compare(label + " (info)", self.stack(task), s)
+                rec.count(f"slip info, {len(feet)} feet")
+                del s.info["slip_feet"]
+                task.set_feet(feet)
+                for push in (False, True):
+                    task.push_only = push
+                    rec.compare(f"{label} (set feet, push only {push})", self.stack(task), s)
+                rec.count(f"slip set, {len(feet)} feet, {inactive} inactive")
+                task.set_feet(None)
+                task.push_only = False
 
     def _swing(self, rec: Record, state) -> None:
         beta = self.c.swing.beta(state)
@@ -303,6 +316,8 @@ def test_the_walks_cover_the_cases(walks) -> None:
         "controller swing: piece 0", "controller swing: piece 1", "controller swing: lead-in",
         "controller sa inactive", "sa active", "sa inactive",
         "slip info, 1 feet", "slip info, 2 feet", "slip frames, 1 feet", "slip frames, 2 feet",
+        "slip set, 1 feet, 0 inactive", "slip set, 2 feet, 0 inactive",
+        "slip set, 2 feet, 1 inactive",
         "slip |v| < v_min",
     ]  # fmt: skip
     for label in ("swing", "swing no lead-in", "swing none"):

@@ -385,8 +385,20 @@ def test_task_rows_of_equations_without_R(monkeypatch) -> None:
         for state in states(phase, every=5):
             a = plain.solve(SC.stacks[phase], state)
             with monkeypatch.context() as m:
-                m.setattr(wqp_module, "task_rows", lambda eqs: original(_WithoutR(eqs)))
+                m.setattr(
+                    wqp_module,
+                    "task_rows",
+                    lambda eqs, s=state: original(_WithoutR(_filled(eqs, s))),
+                )
                 b = adapted.solve(SC.stacks[phase], state)
             np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-11 * np.abs(a.x).max())
-    R, kp, kd = original(_WithoutR(SC.stacks["single"].compute(next(states("single")))))
+    R, kp, kd, groups = original(_WithoutR(SC.stacks["single"].compute(next(states("single")))))
     assert not kp.any() and not kd.any() and R.shape[1] == 5 + qf.COLUMNS[-1]
+    assert groups.shape[0] == 0  # nothing left for the kernel to fill
+
+
+def _filled(eqs, state):
+    """`Stack.begin`'s equations with the built-in tasks' rows filled (as `compute`)."""
+    builtin = eqs._lay.builtin
+    builtin.kernel(state.buf, eqs.R, builtin.table)
+    return eqs

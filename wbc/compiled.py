@@ -29,11 +29,13 @@ KERNEL_MODULES = (
     "wbc.kernels.state",
     "wbc.kernels.linalg",
     "wbc.kernels.contacts",
+    "wbc.kernels.rows",
     "wbc.kernels.fl",
     "wbc.kernels.nullspace",
     "wbc.kernels.qp",
     "wbc.tasks.kernels",
     "wbc.tasks.paper_kernels",
+    "wbc.tasks.walking_kernels",
     "wbc.sim.plant_kernels",
 )
 _loaded = False

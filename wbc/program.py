@@ -10,15 +10,18 @@ which every solver reads ``acc_ref = a_ff - Kp e - Kd (J v - v_d)`` and
 ``force_ref = f_ff - Kp_f e - Kd_f (J v - v_d)``.
 
 Tasks whose type names a `Task.row_kernel` ("module:function", imported after
-`wbc.compiled.load`, so that compiling is announced once) are grouped by kernel; each group is one
-kernel call per tick with an int64 table, one row per task,
+`wbc.compiled.load`, so that compiling is announced once) are grouped by kernel, each
+group with an int64 table, one row per task,
 
     [kind, first row, dim, address of kernel_params, address of constants, ints...]
 
 built once per layout from `Task.kernel_spec` (frame offsets in the State buffer, axes,
 robot constants). The kernel reads the State buffer and the tasks' `kernel_params`
-(targets, written in place by their setters). Other tasks fill their rows from their
-Python `residual` and `feedforward` (or `compute`), with the same meaning.
+(targets, written in place by their setters). The groups of wbc's own row kernels
+(`BUILTIN`) are filled inside the solvers' kernel call (`wbc.kernels.rows`; by
+`builtin_rows` alone for `Stack.compute`); any other group is one kernel call per
+tick. Other tasks fill their rows from their Python `residual` and `feedforward` (or
+`compute`), with the same meaning.
 """
 
 from __future__ import annotations
@@ -38,21 +41,26 @@ E, BIAS, A_FF, F_FF, V_D = range(5)
 EXTRA = 5
 #: leading entries of a kernel table row before the task's own ints
 HEAD = 5
+#: wbc's own row kernels, by their package number in `wbc.kernels.rows`
+BUILTIN = {"wbc.tasks.kernels:rows": 0, "wbc.tasks.paper_kernels:rows": 1}
 
 
 @dataclass(slots=True, eq=False)
 class RowGroup:
-    """One row kernel and its table (module docstring); `keep` holds the constants."""
+    """One row kernel and its table (module docstring); `keep` holds what the table
+    points to."""
 
     kernel: Callable
     table: np.ndarray
     keep: tuple
 
 
-def build_groups(acc: list, robot) -> tuple[list[RowGroup], list]:
-    """Split the acceleration tasks `acc` ((task, rows, custom) in row order) into kernel
-    groups and the tasks evaluated in Python."""
-    by_kernel: dict[Callable, list] = {}
+def build_groups(acc: list, robot) -> tuple[list[RowGroup], RowGroup, list]:
+    """Split the acceleration tasks `acc` ((task, rows, custom) in row order) into the
+    groups of other packages' kernels, the built-in groups (`BUILTIN`) as one group of
+    `wbc.kernels.rows.builtin_rows` (its table (n, 4) points to theirs, which it keeps)
+    and the tasks evaluated in Python."""
+    by_kernel: dict[str, list] = {}
     python = []
     for task, rows, custom in acc:
         kernel = type(task).row_kernel
@@ -62,7 +70,6 @@ def build_groups(acc: list, robot) -> tuple[list[RowGroup], list]:
         if spec is None:
             python.append((task, rows, custom))
             continue
-        kernel = compiled.kernel(kernel)
         kind, ints, consts = spec
         consts = np.ascontiguousarray(consts, dtype=float)
         params = task.kernel_params
@@ -70,15 +77,25 @@ def build_groups(acc: list, robot) -> tuple[list[RowGroup], list]:
             raise InvalidParameterError(f"{task.name}: kernel_params must be contiguous float64")
         row = [int(kind), rows.start, task.dim, address(params), address(consts), *ints]
         by_kernel.setdefault(kernel, []).append((row, consts, params))
-    groups = []
+    groups, builtin = [], []
     for kernel, entries in by_kernel.items():
         width = max(len(r) for r, _, _ in entries)
         table = np.zeros((len(entries), width), dtype=np.int64)
         for i, (r, _, _) in enumerate(entries):
             table[i, : len(r)] = r
         keep = tuple(x for _, c, p in entries for x in (c, p))
-        groups.append(RowGroup(kernel, table, keep))
-    return groups, python
+        group = RowGroup(compiled.kernel(kernel), table, keep)
+        if kernel in BUILTIN:
+            builtin.append(((BUILTIN[kernel], address(table), *table.shape), group))
+        else:
+            groups.append(group)
+    table = np.array([row for row, _ in builtin], dtype=np.int64).reshape(-1, 4)
+    return groups, RowGroup(_builtin_rows(), table, tuple(g for _, g in builtin)), python
+
+
+@functools.cache
+def _builtin_rows() -> Callable:
+    return compiled.kernel("wbc.kernels.rows:builtin_rows")
 
 
 def frame_offset(robot, name: str) -> int:

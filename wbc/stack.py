@@ -130,7 +130,8 @@ class _Layout:
     An acceleration task that overrides `Task.compute` (its own references) gets zero
     gains here, and its acc_ref / force_ref enter as the feed-forward terms."""
 
-    __slots__ = ("acc", "epoch", "fkd", "fkp", "force_pd", "groups", "kd", "kp", "levels", "m")
+    __slots__ = ("acc", "builtin", "epoch", "fkd", "fkp", "force_pd", "groups", "kd", "kp")
+    __slots__ += ("levels", "m")
     __slots__ += ("prepare", "python", "robot", "row_weights", "torque")
 
     def __init__(self, levels: list[tuple[Level, list[bool]]], epoch: int, robot) -> None:
@@ -164,7 +165,7 @@ class _Layout:
                 mine = [i for i, (_, _, j) in enumerate(self.torque) if j == k]
                 self.levels.append((lev, slice(start, m), tasks, weights, mine))
         self.m = m
-        self.groups, self.python = program.build_groups(self.acc, robot)
+        self.groups, self.builtin, self.python = program.build_groups(self.acc, robot)
         # tasks with a per-tick hook (`Task.kernel_prepare` overridden)
         self.prepare = tuple(
             t.kernel_prepare
@@ -216,9 +217,14 @@ class StackEquations:
         self._lay, self._v, self.R = lay, v, R
         self._acc_ref = self._force_ref = self._equations = self._edot = None
         self.row_weights = lay.row_weights
-        self.torque = [
+        self.torque = torque and [
             (eq, w, task.weights) for (task, w, _), eq in zip(lay.torque, torque, strict=True)
         ]
+
+    @property
+    def builtin(self) -> np.ndarray:
+        """The table of the built-in row kernels' groups (`wbc.kernels.rows`)."""
+        return self._lay.builtin.table
 
     @property
     def J(self) -> np.ndarray:
@@ -411,6 +417,15 @@ class Stack:
         a change of a task's gains or weights (`wbc.task._EPOCH`) or of the stack
         rebuilds it.
         """
+        eqs = self.begin(state)
+        builtin = eqs._lay.builtin
+        builtin.kernel(state.buf, eqs.R, builtin.table)
+        return eqs
+
+    def begin(self, state: State) -> StackEquations:
+        """`compute` but for the rows of wbc's own task kernels, left to the caller: a
+        solver's kernel fills them (`wbc.kernels.rows`, from `StackEquations.builtin`),
+        in the same call as its law."""
         toggling = self._toggling
         mask = tuple(t.is_active(state) for t in toggling) if toggling else ()
         lay = self._layouts.get(mask)
@@ -419,12 +434,11 @@ class Stack:
         for prepare in lay.prepare:
             prepare(state)
         R = np.empty((lay.m, state.nv + program.EXTRA))
-        buf = state.buf
         for group in lay.groups:
-            group.kernel(buf, R, group.table)
+            group.kernel(state.buf, R, group.table)
         if lay.python:
             program.fill_python(R, lay.python, state, _linearize)
-        torque = [task.compute(state) for task, _, _ in lay.torque]
+        torque = [task.compute(state) for task, _, _ in lay.torque] if lay.torque else []
         return StackEquations(lay, state.v, R, torque)
 
     def _layout(self, state: State, mask: tuple[bool, ...]) -> _Layout:

@@ -1,6 +1,7 @@
 """The `fl` tick in one kernel: task references, eq. (20) and the eq. (27) distribution.
 
-From the State buffer and the stacked rows R (`wbc.program`):
+From the State buffer and the stacked rows R (`wbc.program`; the built-in tasks' rows
+are filled first, from `groups`: `wbc.kernels.rows`):
 
     [J; Jc] qdd = [a_ff - Kp e - Kd (J v - v_d) - bias; -Jc_dot v],   r = M qdd + h,
 
@@ -19,13 +20,15 @@ from wbc.compiled import jit
 from wbc.kernels.contacts import contact_rows, distribute
 from wbc.kernels.linalg import lu_solve
 from wbc.kernels.memory import f64, i64_2d
+from wbc.kernels.rows import builtin_rows
 
 OK, SINGULAR, SINGULAR_CONTACTS = 0, 1, 2
 
 
-@jit("int64(float64[::1], float64[:, ::1], int64[::1], float64, float64[::1])")
-def fl_tick(buf, R, tab, rcond, x):
+@jit("int64(float64[::1], float64[:, ::1], int64[:, ::1], int64[::1], float64, float64[::1])")
+def fl_tick(buf, R, groups, tab, rcond, x):
     """x = [qdd; tau; lambda] of eq. (20) + (27) (module docstring)."""
+    builtin_rows(buf, R, groups)
     nq, nv, k, nc, w_kind = tab[0], tab[1], tab[2], tab[3], tab[4]
     m = R.shape[0]
     kp, kd = f64(tab[5], m), f64(tab[6], m)

@@ -1,6 +1,7 @@
 """The `nullspace` tick in one kernel: eq. (22)-(26) and the eq. (27) distribution.
 
-From the State buffer and the stacked rows R (`wbc.program`), with the table of
+From the State buffer and the stacked rows R (`wbc.program`; the built-in tasks' rows
+are filled first, from `groups`: `wbc.kernels.rows`), with the table of
 `wbc.solvers.base.KernelTables`:
 
     f = f_ff - Kp_f e - Kd_f (J v - v_d)                        (task forces, eq. (22)-(23))
@@ -23,6 +24,7 @@ from wbc.compiled import jit
 from wbc.kernels.contacts import contact_rows, distribute
 from wbc.kernels.linalg import cholesky, cholesky_solve
 from wbc.kernels.memory import f64, i64_2d
+from wbc.kernels.rows import builtin_rows
 
 
 @jit("void(float64[::1], int64, float64[:, ::1], float64[::1], float64[:, ::1])")
@@ -104,9 +106,10 @@ def _project(R, rows, Mc, damping, t):
     return True
 
 
-@jit("int64(float64[::1], float64[:, ::1], int64[::1], float64, float64[::1])")
-def nullspace_tick(buf, R, tab, damping, tau):
+@jit("int64(float64[::1], float64[:, ::1], int64[:, ::1], int64[::1], float64, float64[::1])")
+def nullspace_tick(buf, R, groups, tab, damping, tau):
     """tau of eq. (26) + (27) (module docstring)."""
+    builtin_rows(buf, R, groups)
     nq, nv, k, nc, w_kind = tab[0], tab[1], tab[2], tab[3], tab[4]
     m = R.shape[0]
     fkp, fkd = f64(tab[10], m), f64(tab[11], m)

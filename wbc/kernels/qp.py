@@ -61,6 +61,7 @@ from wbc.kernels.memory import f64 as _v
 from wbc.kernels.memory import f64_2d as _m
 from wbc.kernels.memory import i32 as _i32
 from wbc.kernels.memory import i64 as _iv
+from wbc.kernels.rows import builtin_rows
 
 # inputs are read through read-only typed views (they accept writable arrays too, and
 # any strides: the State's and the stack's arrays are often views, some read-only)
@@ -69,6 +70,9 @@ _R2 = types.Array(types.float64, 2, "A", readonly=True)
 _W1 = types.Array(types.float64, 1, "A")
 _W2 = types.Array(types.float64, 2, "A")
 _TAB = types.Array(types.int64, 1, "C")
+_RW = types.Array(types.float64, 2, "C")  # the stack's rows, which `first` fills
+_BUFW = types.Array(types.float64, 1, "C")  # `first`'s buf: the row kernels take it so
+_G = types.Array(types.int64, 2, "C")
 _BUF = types.Array(types.float64, 1, "C", readonly=True)
 _I, _F, _B = types.int64, types.float64, types.boolean
 
@@ -1043,15 +1047,17 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
 _U3 = types.UniTuple(types.int64, 3)
 
 
-@jit(_U3(_TAB, _BUF, _R2, _R1, _R1, _R1, _F, _I, _I, _R2, _R1, _I, _R2, _R1, _I, _I, _B))
-def first(tab, buf, R, kp, kd, w, wscalar, r0, r1, Wd, Wtd, dkind, W, Wt, wkind, slot,
+@jit(_U3(_TAB, _BUFW, _RW, _G, _R1, _R1, _R1, _F, _I, _I, _R2, _R1, _I, _R2, _R1, _I, _I, _B))
+def first(tab, buf, R, groups, kp, kd, w, wscalar, r0, r1, Wd, Wtd, dkind, W, Wt, wkind, slot,
           warm):  # fmt: skip
-    """A tick's first level in one call: `tick` (Wd, Wtd, dkind: the whole stack's
+    """A tick's first level in one call: the built-in tasks' rows of R (`groups`:
+    `wbc.kernels.rows`), `tick` (Wd, Wtd, dkind: the whole stack's
     torque tasks), the level's QP (the task rows r0:r1 of R = [J | e | bias | a_ff | ...]
     with their PD gains kp, kd and weights w per row, or wscalar when w is empty; its
     torque tasks W, Wt, wkind) and its solution (`_solve`: DAQP from the active set of
     warm-start `slot` if `warm`). Returns (status, DAQP's exit flag, iterations); a
     status != 0 stops before the solve."""
+    builtin_rows(buf, R, groups)
     status = _tick(tab, buf, Wd, Wtd, dkind)
     if status == OK:
         status = _tick_reduced(tab, buf)

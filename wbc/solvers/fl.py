@@ -50,7 +50,7 @@ class FeedbackLinearization(Solver):
             raise InvalidParameterError(
                 f"fl needs full actuation (na = nv = {nv}), got na = {state.na}"
             )
-        eqs = stack.compute(state)
+        eqs = stack.begin(state)  # the kernel fills the built-in tasks' rows
         if eqs.R.shape[0] + k != nv:
             raise SingularStackError(
                 f"fl needs a square stack: {self._rows(eqs, state)} = {eqs.R.shape[0] + k} "
@@ -58,7 +58,8 @@ class FeedbackLinearization(Solver):
             )
         W, tau_d = torque_norm(eqs.torque, nv) if k else (None, None)
         x = np.empty(2 * nv + k)
-        status = self._kernel(state.buf, eqs.R, self._tables(eqs, state, W, tau_d), self.rcond, x)
+        tab = self._tables(eqs, state, W, tau_d)
+        status = self._kernel(state.buf, eqs.R, eqs.builtin, tab, self.rcond, x)
         if status == 1:  # wbc.kernels.fl.SINGULAR
             J = np.concatenate((eqs.J, state.Jc))
             raise SingularStackError(

@@ -29,7 +29,7 @@ import numpy as np
 
 from wbc.model import State
 from wbc.solvers.base import Solution, make_solution, register_solver, torque_quadratic
-from wbc.solvers.qp_formulation import _NO_JT, task_rows
+from wbc.solvers.qp_formulation import _NO_JT, NO_GROUPS, task_rows
 from wbc.solvers.wqp import QpSolver
 from wbc.stack import LevelEquations, Stack
 
@@ -65,16 +65,16 @@ class HierarchicalQP(QpSolver):
         super().__init__(backend, *args, **options)
 
     def _solve(self, stack: Stack, state: State) -> Solution:
-        eqs = stack.compute(state)
+        reduced = self.backend.reduced  # then the kernel fills the built-in rows
+        eqs = stack.begin(state) if reduced else stack.compute(state)
         levels = eqs.levels
         f, na = self.formulation, state.na
         # The contact-distribution term follows the whole stack's torque tasks (as fl's
         # eq. (27) does) at every level.
         ws, *_ = self._prepare(stack, state, eqs.torque)
         w = eqs.row_weights
-        reduced = self.backend.reduced
         if reduced:
-            R, kp, kd = task_rows(eqs)
+            R, kp, kd, groups = task_rows(eqs)
         else:
             J, bias, acc_ref = eqs.J, eqs.bias, eqs.acc_ref
         names = state.contact_set.names
@@ -94,7 +94,8 @@ class HierarchicalQP(QpSolver):
                 else:
                     W, Wt, kind = f.dense(None, None, na)
             if reduced:
-                p = ws.level(i, R, kp, kd, w, r0, r1, W, Wt, kind, lock)
+                fill = groups if i == 0 else NO_GROUPS  # the first level's kernel fills R
+                p = ws.level(i, R, kp, kd, w, r0, r1, W, Wt, kind, lock, fill)
             else:
                 p = ws.full_problem(state, ws.cost(J, bias, acc_ref, w, r0, r1, W, Wt, kind),
                                     locks)  # fmt: skip

@@ -64,13 +64,12 @@ class NullspaceProjection(Solver):
             raise InvalidParameterError(
                 f"nullspace needs full actuation (na = nv = {state.nv}), got na = {state.na}"
             )
-        eqs = stack.compute(state)
+        eqs = stack.begin(state)  # the kernel fills the built-in tasks' rows
         nv = state.nv
         W, tau_d = torque_norm(eqs.torque, nv) if state.nk else (None, None)
         tau = np.empty(nv)
-        status = self._kernel(
-            state.buf, eqs.R, self._tables(eqs, state, W, tau_d), self.damping, tau
-        )
+        tab = self._tables(eqs, state, W, tau_d)
+        status = self._kernel(state.buf, eqs.R, eqs.builtin, tab, self.damping, tau)
         if status:
             self._raise(status, eqs, state)
 

@@ -26,6 +26,7 @@ from wbc import checks
 from wbc.constraints import AffineRows, Constraint, ConstraintRows, Rows
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.kernels import qp as kq
+from wbc.kernels.rows import builtin_rows
 from wbc.model import State
 from wbc.solvers.base import Weighted, torque_quadratic
 from wbc.solvers.qp_backends import QpProblem
@@ -38,6 +39,8 @@ try:  # the columns of the stacked task rows R (`wbc.stack.StackEquations.R`)
 except (ImportError, AttributeError):  # pragma: no cover - a stack without R
     COLUMNS = (0, 1, 2, 4, 5)
 _EMPTY = checks.readonly(np.zeros(0))
+#: no built-in rows left to fill (`task_rows`)
+NO_GROUPS = np.zeros((0, 4), dtype=np.int64)
 
 
 _FAILURES = {
@@ -47,16 +50,17 @@ _FAILURES = {
 }
 
 
-def task_rows(eqs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(R, Kp, Kd) of the stack equations: their rows R = [J | e | bias | a_ff | f_ff |
-    v_d] with the PD gains per row (the kernels evaluate acc_ref = a_ff - Kp e -
-    Kd (J v - v_d) themselves); for equations without R, an R with a_ff = acc_ref and
-    zero gains."""
+def task_rows(eqs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(R, Kp, Kd, groups) of the stack equations: their rows R = [J | e | bias | a_ff |
+    f_ff | v_d] with the PD gains per row (the kernels evaluate acc_ref = a_ff - Kp e -
+    Kd (J v - v_d) themselves) and the table of the built-in tasks' rows the kernel is
+    to fill (`StackEquations.builtin`, from `Stack.begin`); for equations without R, an
+    R with a_ff = acc_ref and zero gains."""
     lay = getattr(eqs, "_lay", None)
     R = getattr(eqs, "R", None)
     kp, kd = getattr(lay, "kp", None), getattr(lay, "kd", None)
     if R is not None and kp is not None and kd is not None and kp.shape == (R.shape[0],):
-        return R, kp, kd
+        return R, kp, kd, getattr(eqs, "builtin", NO_GROUPS)
     J = eqs.J
     m, nv = J.shape
     _, cb, ca, _, extra = COLUMNS
@@ -65,7 +69,7 @@ def task_rows(eqs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     R[:, nv + cb] = eqs.bias
     R[:, nv + ca] = eqs.acc_ref
     zero = np.zeros(m)
-    return R, zero, zero
+    return R, zero, zero, NO_GROUPS
 
 
 def _regularization(value: float | Sequence[float]) -> np.ndarray:
@@ -397,13 +401,16 @@ class Workspace:
     def level(
         self, slot: int, R: np.ndarray, kp: np.ndarray, kd: np.ndarray, w: Any, r0: int,
         r1: int, W: np.ndarray, Wt: np.ndarray, wkind: int, lock: tuple | None = None,
+        groups: np.ndarray = NO_GROUPS,
     ) -> Workspace:  # fmt: skip
         """Set level `slot`: the task rows r0:r1 of R with their PD gains (`task_rows`)
         and the row weights w (an array over all rows, or one float), and the level's
         torque tasks (W dense, W tau_d, kind); `lock` = (rows start, stop, Jt, x) of the
-        previous level, locked first. Returns self, the problem for the backend."""
+        previous level, locked first; `groups`: the built-in rows of R still to fill
+        (the first level's, `task_rows`). Returns self, the problem for the backend."""
         wv, ws = (_EMPTY, w) if type(w) is float else (w, 0.0)
         self.slot = slot
+        self._groups = groups
         self._cost = (R, kp, kd, wv, ws, r0, r1, W, Wt, wkind)
         self._lock = lock
         if lock is not None:
@@ -420,10 +427,15 @@ class Workspace:
         lock = self._lock
         if lock is None:
             Wd, Wtd, dk = self._dist
-            st = self.state
-            buf = st.buf if self.from_buffer else self.buffer(st)
-            status, flag, iters = kq.first(self.tab, buf, R, kp, kd, wv, ws, r0, r1, Wd, Wtd,
-                                           dk, W, Wt, wk, self.slot, warm)  # fmt: skip
+            st, groups = self.state, self._groups
+            if self.from_buffer:
+                buf = st.buf
+            else:  # the kernel reads a copy: the rows from the State's own buffer first
+                buf = self.buffer(st)
+                builtin_rows(st.buf, R, groups)
+                groups = NO_GROUPS
+            status, flag, iters = kq.first(self.tab, buf, R, groups, kp, kd, wv, ws, r0, r1,
+                                           Wd, Wtd, dk, W, Wt, wk, self.slot, warm)  # fmt: skip
         else:
             status, flag, iters = kq.next_level(self.tab, R, kp, kd, wv, ws, r0, r1, W, Wt,
                                                 wk, lock[0], lock[1], lock[2], self.slot,

@@ -117,11 +117,13 @@ class WeightedQP(QpSolver):
     """One weighted QP (module docstring; arguments of `QpSolver`)."""
 
     def _solve(self, stack: Stack, state: State) -> Solution:
-        eqs = stack.compute(state)
+        reduced = self.backend.reduced  # then the kernel fills the built-in rows
+        eqs = stack.begin(state) if reduced else stack.compute(state)
         ws, W, Wt, kind = self._prepare(stack, state, eqs.torque)
-        if self.backend.reduced:
-            R, kp, kd = task_rows(eqs)
-            p = ws.level(0, R, kp, kd, eqs.row_weights, 0, R.shape[0], W, Wt, kind)
+        if reduced:
+            R, kp, kd, groups = task_rows(eqs)
+            p = ws.level(0, R, kp, kd, eqs.row_weights, 0, R.shape[0], W, Wt, kind,
+                         groups=groups)  # fmt: skip
             x, iterations = self.backend.solve(("wqp", state.contact_set.names), p)
             return make_solution(self.name, stack, state, eqs, x, "solved", iterations)
         J = eqs.J

@@ -1,8 +1,8 @@
 """The paper's tasks (installed as `wbc.tasks`).
 
 Importing this package imports every task module, so that their task types are
-registered with the stack's registry. The generic tasks of `wbc.tasks.generic` are
-exported too when that module exists.
+registered with the stack's registry. The generic tasks of `wbc.tasks.generic` and the
+3-D pose and rotation tasks of `wbc.tasks.pose` are exported too when those modules exist.
 """
 
 import importlib
@@ -25,12 +25,13 @@ __all__ = [
     "gravity_projection",
 ]
 
-try:
-    _generic = importlib.import_module("wbc.tasks.generic")
-except ModuleNotFoundError as exc:  # generic.py is optional; its own import errors are not
-    if exc.name != "wbc.tasks.generic":
-        raise
-else:
-    for _name in getattr(_generic, "__all__", ()):
-        globals()[_name] = getattr(_generic, _name)
-    __all__ += list(getattr(_generic, "__all__", ()))
+for _module in ("wbc.tasks.generic", "wbc.tasks.pose"):
+    try:
+        _mod = importlib.import_module(_module)
+    except ModuleNotFoundError as exc:  # optional modules; their own import errors are not
+        if exc.name != _module:
+            raise
+    else:
+        for _name in getattr(_mod, "__all__", ()):
+            globals()[_name] = getattr(_mod, _name)
+        __all__ += list(getattr(_mod, "__all__", ()))

@@ -71,7 +71,7 @@ class _Target:
         return self if task is None else getattr(task, self.attr)
 
     def __set__(self, task: _TrackingTask, value: object) -> None:
-        a = _optional(self.name, value, task.dim)
+        a = task._reference(self.name, value)
         setattr(task, self.attr, a)
         # kernel_params: (has target, has rate, has acceleration, p_d, v_d, a_d)
         i, k = _TARGETS.index(self.name), task.dim
@@ -104,7 +104,7 @@ class _TrackingTask(Task):
         weights: object,
     ) -> None:
         super().__init__(name, dim, kp, kd, force_kp, force_kd)
-        self.kernel_params = np.zeros(3 + 3 * self.dim)
+        self.kernel_params = np.zeros(3 + 3 * self.dim + self._extra_params)
         self.target, self.target_vel, self.target_acc = target, target_vel, target_acc
         self.weights = _optional("weights", weights, dim)
         if self.weights is not None and np.any(self.weights < 0):
@@ -112,6 +112,12 @@ class _TrackingTask(Task):
 
     target, target_vel, target_acc = _Target(), _Target(), _Target()
     row_kernel = "wbc.tasks.kernels:rows"
+    #: kernel_params entries after the tracking ones (a subclass's own target)
+    _extra_params = 0
+
+    def _reference(self, name: str, value: object) -> np.ndarray | None:
+        """The rows (k,) of a target, rate or acceleration `value`, or None (`_optional`)."""
+        return _optional(name, value, self.dim)
 
     def error(self, value: np.ndarray) -> np.ndarray:
         """e = value - target (no error without a target)."""

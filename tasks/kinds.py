@@ -1,6 +1,6 @@
 """The task kinds of wbc.tasks' row kernels (`wbc.tasks.kernels`), one number per kind."""
 
-TRACK_POINT, POSTURE, ORIENTATION = 1, 2, 3
+TRACK_POINT, POSTURE, ORIENTATION, POSE, ROTATION = 1, 2, 3, 4, 5
 SLIP_COM, SWING_FOOT, TRUNK, SINGULARITY = 10, 11, 12, 13
 
 # Layouts of the paper's tasks' `kernel_params` (read by `wbc.tasks.paper_kernels`).

@@ -26,6 +26,7 @@ from pathlib import Path
 #: modules holding kernels, loaded together by `load` (core first)
 KERNEL_MODULES = (
     "wbc.kernels.memory",
+    "wbc.kernels.lie",
     "wbc.kernels.state",
     "wbc.kernels.linalg",
     "wbc.kernels.contacts",

@@ -3,7 +3,8 @@
 * `ComTask` [com]: CoM position on selected world axes.
 * `FrameTask` [frame]: a frame's position on selected world axes.
 * `PostureTask` [posture]: joint positions.
-* `OrientationTask` [orientation]: the in-plane angle of a frame (planar robots).
+* `OrientationTask` [orientation]: the in-plane angle of a frame (planar robots only;
+  3-D: `wbc.tasks.pose`).
 * `TorqueTask` [torque]: torque regularization ||tau - tau_d||^2_W (space "torque"):
   the W, tau_d of the eq. (27) distribution in fl/nullspace, a torque cost in the QPs.
 
@@ -31,6 +32,7 @@ from wbc.program import frame_offset
 from wbc.stack import register_task
 from wbc.task import MAX_DIM, Task, TaskEquation
 from wbc.tasks import kinds
+from wbc.tasks.planar import check_planar
 
 __all__ = ["ComTask", "FrameTask", "OrientationTask", "PostureTask", "TorqueTask"]
 
@@ -364,8 +366,11 @@ def _unit(name: str, value: Sequence[float]) -> np.ndarray:
 class OrientationTask(_TrackingTask):
     """In-plane angle of a frame, for planar robots (1 row).
 
-    The Jacobian is exact while the measured axis stays in the plane (the robot moves
-    in the plane normal to n), which is the planar robots' case.
+    The Jacobian n^T J_angular is theta's only while the frame turns about n alone: a
+    robot where a joint turns the frame about another axis (a 3-D robot, a free flyer)
+    is refused with UnsupportedModelError when the task first meets it (its kernel
+    layout or its `residual`; the check: `wbc.tasks.planar`); use `RotationTask` or
+    `PoseTask` (`wbc.tasks.pose`) there.
 
     theta = atan2(r . w, r . u) with r = R @ frame_axis (the frame's axis in the world),
     u the in-plane reference direction, n the plane normal and w = n x u, so theta
@@ -412,6 +417,7 @@ class OrientationTask(_TrackingTask):
         # a slice of the angular rows, else a product.
         P = np.vstack((np.cross(n, u), u))
         a = _unit("frame_axis", frame_axis)
+        self._normal, self._axis, self._planar_for = n, a, None
         # P R a = K vec(R), K_(i, 3j+k) = P_ij a_k: one product per tick instead of two
         self._K = (P[:, :, None] * a[None, None, :]).reshape(2, 9)
         self._row = np.concatenate((np.zeros(3), n))[None, :]
@@ -422,17 +428,28 @@ class OrientationTask(_TrackingTask):
             name, 1, kp, kd, force_kp, force_kd, target, target_vel, target_acc, weights
         )
 
+    def _check_robot(self, robot) -> None:
+        """UnsupportedModelError unless `robot` is planar at the frame (once per robot)."""
+        if robot is not self._planar_for:
+            who = f"OrientationTask {self.name!r}"
+            check_planar(robot, self.frame, self._normal, self._axis, who)
+            self._planar_for = robot
+
     def kernel_spec(self, robot) -> tuple[int, list[int], np.ndarray]:
         consts = np.concatenate((self._K.ravel(), self._row.ravel()))
-        return kinds.ORIENTATION, [frame_offset(robot, self.frame)], consts
+        offset = frame_offset(robot, self.frame)
+        self._check_robot(robot)
+        return kinds.ORIENTATION, [offset], consts
 
     def angle(self, state: State) -> float:
         """The frame's current angle theta [rad] in (-pi, pi]."""
         w, u = self._K.dot(state.frame(self.frame).rot.reshape(9)).tolist()
+        self._check_robot(state.robot)
         return math.atan2(w, u)
 
     def residual(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         f = state.frame(self.frame)
+        self._check_robot(state.robot)
         if self._target is None:
             e = self._zero
         else:

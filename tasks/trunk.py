@@ -3,7 +3,9 @@
 theta_T is the planar angle of a trunk frame's local x axis, from the plane's first
 axis towards its second (x towards z): for the biped's trunk frame it is
 q1 + q2 + q5 (pi/2 upright). Its rate is n . omega with n = e_a x e_b the plane's
-normal (for the x-z plane n = -e_y, so theta_dot = -omega_y), exact for planar motion.
+normal (for the x-z plane n = -e_y, so theta_dot = -omega_y), exact for planar motion:
+a robot whose trunk frame turns about another axis is refused (UnsupportedModelError,
+`wbc.tasks.planar`); use `wbc.tasks.pose.RotationTask` there.
 
     acceleration form (21):  theta_dd = theta_dd_d + k_P e~ + k_D e~_dot
     force form (23):         F = k_P e~ + k_D e~_dot + g_theta
@@ -28,6 +30,7 @@ from wbc.program import frame_offset
 from wbc.stack import register_task
 from wbc.task import Task
 from wbc.tasks import kinds
+from wbc.tasks.planar import check_planar
 from wbc.tasks.slip_com import (
     PLANE,
     _GravityMode,
@@ -107,6 +110,7 @@ class TrunkOrientationTask(Task):
         e = np.eye(3)
         self._normal = np.cross(e[self.plane[0]], e[self.plane[1]])
         self._last: tuple | None = None  # (State, theta_d, its residual)
+        self._planar_for = None  # the robot last found planar (`_check_robot`)
 
     row_kernel = "wbc.tasks.paper_kernels:rows"
     gravity_mode = _GravityMode()
@@ -127,7 +131,16 @@ class TrunkOrientationTask(Task):
         ):
             return None
         ints = [frame_offset(robot, self.frame), *self.plane]
+        self._check_robot(robot)
         return kinds.TRUNK, ints, self._normal.astype(float)
+
+    def _check_robot(self, robot) -> None:
+        """UnsupportedModelError unless the trunk frame of `robot` turns about the plane
+        normal only (`wbc.tasks.planar`; once per robot)."""
+        if robot is not self._planar_for:
+            who = f"TrunkOrientationTask {self.name!r}"
+            check_planar(robot, self.frame, self._normal, np.array([1.0, 0.0, 0.0]), who)
+            self._planar_for = robot
 
     def angle(self, state: State) -> float:
         """theta_T [rad] of the trunk frame."""
@@ -140,6 +153,7 @@ class TrunkOrientationTask(Task):
         if last is not None and last[0] is state and last[1] == self.theta_d:
             return last[2]
         f = state.frame(self.frame)
+        self._check_robot(state.robot)
         e = (self.angle(state) - self.theta_d + math.pi) % (2.0 * math.pi) - math.pi
         out = np.array([e]), self._normal.dot(f.J[3:])[None, :], self._normal.dot(f.drift[3:, None])
         self._last = (state, self.theta_d, out)

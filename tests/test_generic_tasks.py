@@ -265,26 +265,22 @@ def test_gravity_compensation_follows_the_robot() -> None:
         np.testing.assert_allclose(task.compute(s).force_ref, -s.mass * s.gravity)
 
 
-def test_orientation_about_a_general_normal_and_on_a_spatial_robot() -> None:
-    """J = n^T J_angular for a normal that is not an axis; bias = n^T (angular Jdot v)
-    with n = -e_y on a robot whose angular drift is not zero. Kills: the axis slice used
-    for any normal (`... or True`, `!=`), and +drift for -drift with a negative axis."""
-    import pinocchio as pin
+def test_orientation_about_a_general_normal() -> None:
+    """J = n^T J_angular for a normal that is not an axis, on a chain planar about it;
+    its angular drift is zero, as every planar robot's. Kills: the axis slice used for
+    any normal (`... or True`, `!=`). (The sign of the drift for a negative axis, once
+    checked here on the 3-D humanoid, is moot now: a planar robot's n^T omegadot at
+    qdd = 0 is zero and a 3-D robot is refused, tests/test_planar.py.)"""
+    from test_task_kernels import TILT, _tilted
 
-    s = ROBOT.update(biped.STANDING + 0.2, RNG.uniform(-1, 1, 5))
-    n = np.array([0.6, -0.8, 0.0])
-    tilted = OrientationTask("t", frame="hip", normal=n, reference=(0.0, 0.0, 1.0))
-    np.testing.assert_allclose(tilted.compute(s).J[0], n @ s.frame("hip").J[3:], atol=1e-12)
-    model = pin.buildSampleModelHumanoid()
-    hand = "rarm_effector_body"
-    robot = RobotModel(model, frames=(hand,))
-    q = pin.neutral(model)
-    q[7:] += np.random.default_rng(2).uniform(-0.5, 0.5, model.nv - 6)
-    state = robot.update(q, np.random.default_rng(3).uniform(-1, 1, model.nv))
-    eq = OrientationTask("h", frame=hand).compute(state)
-    drift = state.frame(hand).drift[3:]
-    assert abs(drift[1]) > 1e-3
-    np.testing.assert_allclose(eq.bias, [-drift[1]], atol=1e-12)
+    robot, q, v = _tilted()
+    s = robot.update(q, v)
+    n = np.array(TILT) / np.linalg.norm(TILT)
+    tilted = OrientationTask("t", frame="tip", normal=TILT, target=0.1)
+    eq = tilted.compute(s)
+    np.testing.assert_allclose(eq.J[0], n @ s.frame("tip").J[3:], atol=1e-12)
+    np.testing.assert_allclose(eq.J[0], np.ones(3), atol=1e-12)  # each joint turns it by 1
+    np.testing.assert_allclose(eq.bias, [0.0], atol=1e-12)
 
 
 def test_target_descriptors_on_the_class() -> None:

@@ -2,8 +2,9 @@
 
 `Task.compute` (residual + feedforward + the PD law, in numpy) is the oracle of each
 task type's row kernel: `Stack.compute` evaluates the same task through its kernel.
-Every target combination (none, position, rate, acceleration) and both robots (the
-planar biped and pinocchio's 3-D floating-base humanoid) are covered.
+Every target combination (none, position, rate, acceleration) and three robots (the
+planar biped, pinocchio's 3-D floating-base humanoid and a chain planar about a tilted
+axis) are covered; the 3-D pose and rotation tasks: tests/test_pose_task.py.
 """
 
 from __future__ import annotations
@@ -37,6 +38,27 @@ def _humanoid():
     return robot, q, RNG.uniform(-1.0, 1.0, model.nv)
 
 
+TILT = (0.3, -1.0, 0.2)
+
+
+def _tilted():
+    """A planar 3-link chain turning about the tilted axis TILT (OrientationTask's
+    general-normal path needs a robot that is planar about that normal)."""
+    model = pin.Model()
+    n = np.array(TILT) / np.linalg.norm(TILT)
+    step = pin.SE3(np.eye(3), np.cross(n, [0.0, 0.0, 1.0]) * 0.4)
+    parent = 0
+    for i in range(3):
+        parent = model.addJoint(
+            parent, pin.JointModelRevoluteUnaligned(n), pin.SE3.Identity() if i == 0 else step,
+            f"j{i}",
+        )  # fmt: skip
+        model.appendBodyToJoint(parent, pin.Inertia.FromBox(1.0, 0.1, 0.2, 0.3), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", parent, step, pin.FrameType.OP_FRAME))
+    robot = RobotModel(model, frames=("tip",))
+    return robot, RNG.uniform(-1.0, 1.0, 3), RNG.uniform(-1.5, 1.5, 3)
+
+
 def _tasks(robot):
     frame = robot.frame_names[-1]
     gains = {"kp": 30.0, "kd": 7.0, "force_kp": 300.0, "force_kd": 20.0}
@@ -44,15 +66,18 @@ def _tasks(robot):
     yield ComTask("com3", axes=(0, 1, 2), **gains)
     yield FrameTask("frame", frame=frame, axes=(0, 1, 2), **gains)
     yield FrameTask("frame_z", frame=frame, axes=(2,), **gains)
-    yield OrientationTask("angle", frame=frame, **gains)
-    yield OrientationTask("angle_tilted", frame=frame, normal=(0.3, -1.0, 0.2), **gains)
+    # the planar angle on the planar robots only (the humanoid refuses it: test_planar.py)
+    if robot.model.nq == 5:
+        yield OrientationTask("angle", frame=frame, **gains)
+    elif robot.model.nq == 3:
+        yield OrientationTask("angle_tilted", frame=frame, normal=TILT, **gains)
     nv, nq = robot.nv, robot.nq
-    joints = (0, 2, nv - 1)
+    joints = tuple(sorted({0, 2, nv - 1}))
     q_idx = tuple(j + nq - nv for j in joints)
     yield PostureTask("posture", joints=joints, q_indices=q_idx, **gains)
 
 
-@pytest.mark.parametrize("robot_case", [_biped, _humanoid])
+@pytest.mark.parametrize("robot_case", [_biped, _humanoid, _tilted])
 def test_row_kernels_equal_the_python_tasks(robot_case) -> None:
     robot, q, v = robot_case()
     state = robot.update(q, v)

@@ -22,6 +22,11 @@ class ShapeError(InvalidParameterError):
     """An array has the wrong shape."""
 
 
+class UnsupportedModelError(InvalidParameterError):
+    """A task does not hold on this robot model (e.g. a planar-only task on a robot
+    that turns out of its plane); the message says what to use instead."""
+
+
 class UnknownNameError(WbcError, KeyError):
     """A name (solver, backend, task type, frame...) is not registered.
 

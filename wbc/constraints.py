@@ -15,11 +15,15 @@ Types (registered for `Stack.from_dict` under the names in brackets):
 * `CopLimit` [cop_limit]: |tau_joint| <= (L / 2) f_n, the centre of pressure of a foot
   of length L centred under its ankle joint stays on the sole (for a massless foot
   the ground moment about the ankle equals the ankle torque).
+* `JointLimits` [joint_limits]: joint position, velocity and acceleration limits as
+  bounds on qdd over a horizon dt (TSID's TaskJointPosVelAccBounds), defaults from
+  the model (the URDF).
 
 Speed. The built-in constraints are immutable and state-independent in the form
 ``lo <= D x + K F_c <= hi`` (`Constraint.affine`): `ConstraintRows` builds everything
 once per set of active contacts, and per tick only maps the base contact's rows
-through its force map. A custom constraint needs only `rows`.
+through its force map. A custom constraint needs only `rows`. `JointLimits` depends on
+(q, v), so it has only `rows`, evaluated every tick.
 """
 
 from __future__ import annotations
@@ -309,6 +313,260 @@ class CopLimit(ContactConstraint):
         K = np.zeros((2, contact.dim))
         K[:, contact.normal_index] = (-half, half)
         return AffineRows(contact.frame, K, D, np.array([-np.inf, 0.0]), np.array([0.0, np.inf]))
+
+
+#: limits at or beyond this magnitude count as none (pinocchio's stand-in for "no limit"
+#: is the largest float, TSID's is 1e10)
+NO_LIMIT = 1e10
+
+
+def _upper_position_bound(q: np.ndarray, v: np.ndarray, q_max: np.ndarray, dt: float) -> np.ndarray:
+    """The largest qdd [rad/s^2] (per entry) whose constant-acceleration motion
+    q(t) = q + v t + qdd t^2 / 2 stays <= q_max on [0, dt] (del Prete 2018, TSID):
+
+        qdd <= 2 (q_max - q - dt v) / dt^2           the position after dt, unless the
+        qdd <= min(-v^2 / (2 (q_max - q)), -v / dt)   joint stops within dt (v > 0 and
+                                                      the first bound <= -v / dt): the
+                                                      peak q - v^2 / (2 qdd) <= q_max
+    At or beyond q_max with v > 0 the joint must stop: qdd <= -v / dt. +inf where
+    q_max is."""
+    gap = q_max - q
+    stop = v * (-1.0 / dt)
+    bound = (gap - dt * v) * (2.0 / (dt * dt))
+    near = (v > 0.0) & (bound <= stop)  # the joint stops within dt (rare: near a limit)
+    if near.any():
+        g, s, w = gap[near], stop[near], v[near]
+        bound[near] = np.minimum(np.divide(-w * w, 2.0 * g, out=s.copy(), where=g > 0.0), s)
+    return bound
+
+
+def _upper_viability_bound(
+    q: np.ndarray, v: np.ndarray, q_max: np.ndarray, a_max: np.ndarray, dt: float
+) -> np.ndarray:
+    """The largest qdd after which the joint can still stop before q_max braking at
+    a_max [rad/s^2] (TSID's viability bound): with v1 = v + dt qdd and
+    q1 = q + dt v + dt^2 qdd / 2,
+
+        v1 <= sqrt(2 a_max (q_max - q1))    (or v1 <= 0: qdd <= -v / dt always allowed),
+
+    the larger root of dt^2 qdd^2 + (2 dt v + a_max dt^2) qdd + v^2 - 2 a_max (q_max -
+    q - dt v) = 0. +inf where q_max or a_max is."""
+    finite = np.isfinite(q_max) & np.isfinite(a_max)
+    a = np.where(finite, a_max, 0.0)
+    gap = np.where(finite, q_max - q - dt * v, 0.0)
+    b = 2.0 * dt * v + a * (dt * dt)
+    delta = b * b - (4.0 * dt * dt) * (v * v - 2.0 * a * gap)
+    stop = v * (-1.0 / dt)
+    root = (np.sqrt(np.maximum(delta, 0.0)) - b) / (2.0 * dt * dt)
+    bound = np.maximum(np.where(delta >= 0.0, root, stop), stop)
+    return np.where(finite, bound, np.inf)
+
+
+def _limit_values(name: str, value: float | Sequence[float] | None) -> np.ndarray | None:
+    """A user's limit: None, or a number or 1-D array (+-inf allowed, NaN not)."""
+    return None if value is None else _bounds(name, value, np.inf)
+
+
+def _no_limit(a: np.ndarray) -> np.ndarray:
+    """`a` with the entries at or beyond NO_LIMIT in magnitude set to +-inf."""
+    return np.where(np.abs(a) >= NO_LIMIT, np.copysign(np.inf, a), a)
+
+
+class _JointTable(NamedTuple):
+    """What `JointLimits` needs of one robot, per side (the upper limits of the n rows'
+    coordinates, then their lower limits as upper limits of -q): each side's velocity
+    and q index (0 where the coordinate has no position limit), its sign and limits,
+    whether any side has a viability bound, and the rows' A per nx."""
+
+    n: int
+    v_index: np.ndarray
+    q_index: np.ndarray
+    sign: np.ndarray
+    q_max: np.ndarray
+    v_max: np.ndarray
+    a_max: np.ndarray
+    viable: bool
+    A: dict[int, np.ndarray]
+
+
+@register_constraint("joint_limits")
+class JointLimits(Constraint):
+    """Joint limits as bounds on qdd [rad/s^2 or m/s^2] over a horizon dt [s], per
+    velocity coordinate i (TSID's TaskJointPosVelAccBounds, after del Prete, "Joint
+    position and velocity bounds in discrete-time acceleration/torque control of robot
+    manipulators", RA-L 2018); each coordinate's bounds are the tightest of
+
+        position       q(t) = q + v t + qdd t^2 / 2 in [q_min, q_max] for t in [0, dt]:
+                       the position after dt, or the joint's peak where it stops within
+                       dt (`_upper_position_bound`)
+        viability      (with `acceleration`) the state after dt can still stop before
+                       the limit braking at a_max (`_upper_viability_bound`)
+        velocity       |v + dt qdd| <= v_max
+        acceleration   |qdd| <= a_max
+
+    The position bound alone never lets q cross a limit under constant acceleration
+    (it brakes with exactly -v^2 / (2 (q_max - q)) when it must); viability bounds the
+    braking itself, which position bounds alone may ask to be large. A state already
+    outside what the limits allow (lower > upper bound) gets TSID's resolution: the
+    upper bound if it is the position one, else the lower.
+
+    Defaults come from the model: `lowerPositionLimit`, `upperPositionLimit` and
+    `velocityLimit` (the URDF's). A free flyer's coordinates are skipped; continuous
+    (and other nq != nv) joints get no position limit. Values at or beyond NO_LIMIT
+    (1e10) mean none, URDF velocity limits <= 0 mean none, and a URDF joint with
+    lower >= upper (URDF's unset 0, 0) has no position limit.
+
+    Args:
+        dt: horizon [s] (> 0): TSID uses twice the control period.
+        lower, upper: position limits [rad or m], one number or an array over the
+            velocity coordinates (nv,) or in the model's q layout (nq,) (entries of
+            coordinates without a position limit are ignored); None: the model's.
+        velocity: |v| limits [rad/s or m/s] (> 0, inf allowed), number or (nv,);
+            None: the model's.
+        acceleration: |qdd| limits (> 0, inf allowed), number or (nv,); None: none.
+    """
+
+    def __init__(
+        self,
+        dt: float,
+        lower: float | Sequence[float] | None = None,
+        upper: float | Sequence[float] | None = None,
+        velocity: float | Sequence[float] | None = None,
+        acceleration: float | Sequence[float] | None = None,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(name)
+        self.dt = checks.positive("dt", dt, "[s]")
+        self.lower = _limit_values("lower", lower)
+        self.upper = _limit_values("upper", upper)
+        self.velocity = _limit_values("velocity", velocity)
+        self.acceleration = _limit_values("acceleration", acceleration)
+        for key in ("velocity", "acceleration"):
+            a = getattr(self, key)
+            if a is not None and np.any(a <= 0.0):
+                raise InvalidParameterError(f"{key} limits must be > 0 (inf allowed), got {a}")
+        if self.lower is not None and self.upper is not None:
+            try:
+                bad = bool(np.any(self.lower >= self.upper))
+            except ValueError:  # sizes that do not broadcast
+                bad = True
+            if bad:
+                raise InvalidParameterError(
+                    "joint position limits need lower < upper of matching sizes, "
+                    f"got lower={self.lower}, upper={self.upper}"
+                )
+        self._tables: dict[int, tuple[Any, _JointTable]] = {}
+        self._freeze()
+
+    def table(self, state: State) -> _JointTable:
+        """The robot's limited coordinates and limits (built once per robot)."""
+        robot = state.robot
+        hit = self._tables.get(id(robot))
+        if hit is None or hit[0] is not robot:
+            hit = self._tables[id(robot)] = (robot, self._build(robot.model))
+        return hit[1]
+
+    def _user(self, key: str, value: np.ndarray, nv: int,
+              q_map: tuple[int, np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # fmt: skip
+        """A user's limits over the velocity coordinates, from one number, (nv,) or, with
+        q_map = (nq, q indices, their v indices), the model's q layout (nq,)."""
+        if value.size == 1:
+            return np.full(nv, value[0])
+        if value.size == nv:
+            return value.copy()
+        if q_map is not None and value.size == q_map[0]:
+            out = np.full(nv, np.nan)  # coordinates without a position limit
+            out[q_map[2]] = value[q_map[1]]
+            return out
+        sizes = f"{nv}" + ("" if q_map is None else f" or {q_map[0]} (q layout)")
+        raise InvalidParameterError(
+            f"{self.name}: {key} has {value.size} entries, expected 1 or {sizes}"
+        )
+
+    def _build(self, model: Any) -> _JointTable:
+        nv, nq = model.nv, model.nq
+        q_of_v = np.full(nv, -1, dtype=np.int64)
+        limited = np.ones(nv, dtype=bool)
+        for joint in list(model.joints)[1:]:
+            iv, iq, n = joint.idx_v, joint.idx_q, joint.nv
+            if joint.shortname() == "JointModelFreeFlyer":
+                limited[iv : iv + n] = False
+            elif joint.nq == n:
+                q_of_v[iv : iv + n] = np.arange(iq, iq + n)
+        has_q = q_of_v >= 0
+        q_layout, v_layout = q_of_v[has_q], np.flatnonzero(has_q)
+        lo, hi = np.full(nv, -np.inf), np.full(nv, np.inf)
+        lo[has_q] = np.asarray(model.lowerPositionLimit, float)[q_layout]
+        hi[has_q] = np.asarray(model.upperPositionLimit, float)[q_layout]
+        vel = np.asarray(model.velocityLimit, float).copy()
+        for key, arr in (("lowerPositionLimit", lo), ("upperPositionLimit", hi),
+                         ("velocityLimit", vel)):  # fmt: skip
+            bad = np.flatnonzero(np.isnan(arr) & limited)
+            if bad.size:
+                raise InvalidParameterError(
+                    f"{self.name}: the model's {key} is NaN at velocity coordinate "
+                    f"{int(bad[0])}; give the limits explicitly"
+                )
+        unset = lo >= hi  # URDF's lower = upper = 0
+        lo[unset], hi[unset] = -np.inf, np.inf
+        vel[vel <= 0.0] = np.inf
+        acc = np.full(nv, np.inf)
+        q_map = (nq, q_layout, v_layout)
+        if self.lower is not None:
+            lo = self._user("lower", self.lower, nv, q_map)
+        if self.upper is not None:
+            hi = self._user("upper", self.upper, nv, q_map)
+        if self.velocity is not None:
+            vel = self._user("velocity", self.velocity, nv)
+        if self.acceleration is not None:
+            acc = self._user("acceleration", self.acceleration, nv)
+        lo, hi = np.where(has_q, lo, -np.inf), np.where(has_q, hi, np.inf)
+        lo, hi, vel, acc = (_no_limit(a) for a in (lo, hi, vel, acc))
+        if np.any(lo >= hi):
+            i = int(np.flatnonzero(lo >= hi)[0])
+            raise InvalidParameterError(
+                f"{self.name}: position limits need lower < upper, got [{lo[i]}, {hi[i]}] "
+                f"at velocity coordinate {i}"
+            )
+        finite = np.isfinite(lo) | np.isfinite(hi) | np.isfinite(vel) | np.isfinite(acc)
+        rows = np.flatnonzero(limited & finite)
+        two = np.concatenate((rows, rows))
+        q_max = np.concatenate((hi[rows], -lo[rows]))
+        viable = bool(np.any(np.isfinite(q_max) & np.isfinite(acc[two])))
+        return _JointTable(rows.size, two, np.maximum(q_of_v[two], 0),
+                           np.repeat((1.0, -1.0), rows.size), q_max, vel[two], acc[two],
+                           viable, {})  # fmt: skip
+
+    def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds (lo, hi) on qdd of the limited coordinates at `state` [rad/s^2]
+        (the tightest of the class docstring's, conflicts resolved)."""
+        t = self.table(state)
+        dt = self.dt
+        q = state.q[t.q_index] * t.sign
+        v = state.v[t.v_index] * t.sign
+        pos = _upper_position_bound(q, v, t.q_max, dt)
+        up = np.minimum(np.minimum(pos, (t.v_max - v) * (1.0 / dt)), t.a_max)
+        if t.viable:
+            up = np.minimum(up, _upper_viability_bound(q, v, t.q_max, t.a_max, dt))
+        n = t.n
+        hi, lo = up[:n], -up[n:]
+        conflict = lo > hi
+        if conflict.any():  # TSID: the upper bound if it is the position one, else the lower
+            keep = conflict & (hi == pos[:n])
+            lo = np.where(keep, hi, lo)
+            hi = np.where(conflict & ~keep, lo, hi)
+        return lo, hi
+
+    def rows(self, state: State) -> Rows:
+        """lo <= qdd_i <= hi for the limited coordinates (`bounds`)."""
+        t = self.table(state)
+        A = t.A.get(state.nx)
+        if A is None:  # selection of qdd_i in x = [qdd; tau; lambda], per layout of x
+            A = np.zeros((t.n, state.nx))
+            A[np.arange(t.n), t.v_index[: t.n]] = 1.0
+            A = t.A[state.nx] = checks.readonly(A)
+        lo, hi = self.bounds(state)
+        return A, lo, hi
 
 
 def stack_rows(constraints: Sequence[Constraint], state: State) -> Rows:

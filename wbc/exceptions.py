@@ -1,4 +1,4 @@
-"""The package's errors: every public check raises a `WbcError` subclass.
+"""The package's errors and warnings: every public check raises a `WbcError` subclass.
 
 Messages name the offending value and what was expected, so that a user can fix
 the call without reading the source.
@@ -65,3 +65,12 @@ class IKError(WbcError):
 
 class SimulationError(WbcError):
     """A simulation cannot be set up (inconsistent initial state, bad settings)."""
+
+
+class MissingExtraError(WbcError, ImportError):
+    """An optional dependency is not installed; the message names the pip extra."""
+
+
+class ConstraintIgnoredWarning(UserWarning):
+    """A solver was given constraints it cannot enforce (`fl`, `nullspace`): it solves
+    without them, and `Solution.violation` reports how far they are violated."""

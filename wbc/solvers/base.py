@@ -3,12 +3,18 @@
 A solver is registered by name (`register_solver`) and built by
 `wbc.solvers.get_solver(name, **options)`. It keeps whatever it can reuse between
 ticks (QP objects, warm starts), so build it once and call `solve` every tick.
+
+The QP solvers enforce a stack's constraints; the laws of `IGNORES_CONSTRAINTS` (`fl`,
+`nullspace`) have no place for them: `make_solution` then warns once per stack and
+constraint list (`ConstraintIgnoredWarning`), and `Solution.violation` says by how much.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
+import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -19,7 +25,7 @@ from scipy.linalg import lapack
 
 from wbc import checks
 from wbc.constraints import Constraint, Rows, stack_rows, violation
-from wbc.exceptions import NoSolutionFound, SingularStackError
+from wbc.exceptions import ConstraintIgnoredWarning, NoSolutionFound, SingularStackError
 from wbc.kernels import memory
 from wbc.model import State
 from wbc.registry import TypeRegistry
@@ -101,6 +107,32 @@ class Solution:
         return self._equations.equations
 
 
+#: solvers whose law cannot enforce constraints (they solve without them)
+IGNORES_CONSTRAINTS = frozenset({"fl", "nullspace"})
+# per stack, the (solver, constraints) already warned about
+_WARNED: weakref.WeakKeyDictionary[Stack, set[tuple]] = weakref.WeakKeyDictionary()
+
+
+def warn_ignored_constraints(solver: str, stack: Stack) -> None:
+    """One ConstraintIgnoredWarning per stack and constraint list when `solver` is one
+    of `IGNORES_CONSTRAINTS` and `stack` has constraints (nothing otherwise)."""
+    constraints = stack.constraints
+    if not constraints or solver not in IGNORES_CONSTRAINTS:
+        return
+    key = (solver, tuple(constraints))
+    seen = _WARNED.setdefault(stack, set())
+    if key in seen:
+        return
+    seen.add(key)
+    names = ", ".join(f"{c.name} ({type(c).__name__})" for c in constraints)
+    warnings.warn(
+        f"{solver} cannot enforce constraints and ignores {names}: Solution.violation "
+        "reports how far they are violated (wqp and hqp enforce them)",
+        ConstraintIgnoredWarning,
+        stacklevel=5,  # the caller of Solver.solve
+    )
+
+
 def make_solution(
     solver: str,
     stack: Stack,
@@ -113,7 +145,10 @@ def make_solution(
     tau: np.ndarray | None = None,
 ) -> Solution:
     """A Solution from the decision vector x = [qdd; tau; lambda], or from `tau` and a
-    function computing x on first access (diagnostics a controller may never read)."""
+    function computing x on first access (diagnostics a controller may never read);
+    warns if `solver` ignores the stack's constraints (`warn_ignored_constraints`)."""
+    if stack.constraints:
+        warn_ignored_constraints(solver, stack)
     if tau is None:
         nv = state.nv
         tau = x[nv : nv + state.na]

@@ -123,7 +123,9 @@ def test_validation_and_immutability() -> None:
 
 
 def test_registry() -> None:
-    assert constraint_types() == ["cop_limit", "friction_cone", "normal_force", "torque_limit"]
+    assert constraint_types() == [
+        "cop_limit", "friction_cone", "joint_limits", "normal_force", "torque_limit"
+    ]
     c = build_constraint({"type": "cop_limit", "foot_length": 0.2, "joint": 0, "name": "cop"})
     assert isinstance(c, CopLimit) and c.name == "cop"
 

@@ -13,8 +13,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from wbc.apps.bench import biped_scenario
-from wbc.constraints import CopLimit, FrictionCone, NormalForce, TorqueLimit
+from wbc.constraints import CopLimit, FrictionCone, JointLimits, NormalForce, TorqueLimit
 from wbc.exceptions import (
+    ConstraintIgnoredWarning,
     IKError,
     InvalidParameterError,
     NoSolutionFound,
@@ -374,8 +375,35 @@ def test_infeasible_problem_raises_with_a_qpsolvers_backend() -> None:
 
 def test_fl_and_nullspace_report_violations() -> None:
     stack, s = constrained("single", TorqueLimit(1.0))
-    sol = get_solver("fl").solve(stack, s)
+    with pytest.warns(ConstraintIgnoredWarning):
+        sol = get_solver("fl").solve(stack, s)
     assert sol.violation == pytest.approx(np.abs(sol.tau).max() - 1.0)
+
+
+@pytest.mark.parametrize("name", ["fl", "nullspace"])
+def test_fl_and_nullspace_warn_once_per_stack_that_they_ignore_constraints(name: str) -> None:
+    stack, s = constrained("single", TorqueLimit(1.0), JointLimits(0.01, velocity=1.0))
+    solver = get_solver(name)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(3):
+            solver.solve(stack, s)
+        get_solver(name).solve(stack, s)  # another solver object, the same stack
+    assert [w.category for w in caught] == [ConstraintIgnoredWarning]
+    message = str(caught[0].message)
+    assert message.startswith(f"{name} cannot enforce constraints")
+    assert "torque_limit (TorqueLimit), joint_limits (JointLimits)" in message
+    assert caught[0].filename == __file__  # points at the caller of solve
+    with pytest.warns(ConstraintIgnoredWarning, match="torque_limit"):  # a new list: again
+        stack.constrain(NormalForce(0.0))
+        solver.solve(stack, s)
+    with pytest.warns(ConstraintIgnoredWarning):  # a new stack: again
+        solver.solve(constrained("single", TorqueLimit(1.0))[0], s)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        solver.solve(constrained("single")[0], s)  # no constraints, no warning
+        for qp in ("wqp", "hqp"):  # they enforce them
+            get_solver(qp).solve(constrained("single", TorqueLimit(300.0))[0], s)
 
 
 # ---------------------------------------------------------------- backends

@@ -99,6 +99,7 @@ def test_add_validation() -> None:
         stack.remove("nope")
 
 
+@pytest.mark.filterwarnings("ignore::wbc.exceptions.ConstraintIgnoredWarning")  # nullspace
 def test_dict_stack_equals_code_stack() -> None:
     from_dict, from_code = Stack.from_dict(CONFIG), code_stack()
     assert from_dict.describe() == from_code.describe()

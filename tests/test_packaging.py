@@ -5,7 +5,8 @@ environment's third-party packages through a .pth file, so the test checks the
 wheel's own layout (``tasks/`` -> ``wbc.tasks``, ``sim/`` -> ``wbc.sim``, the URDF
 package data, the console script) without downloading anything. The dependency
 bounds themselves are exercised by `.ci/run`, which installs the project into a
-fresh venv from the package index.
+fresh venv from the package index (the test extra includes the robots extra, so
+example-robot-data's loaders are installed and imported there: tests/test_robots.py).
 """
 
 from __future__ import annotations
@@ -73,8 +74,9 @@ def _run(env_dir: Path, code: str) -> str:
 def test_wheel_imports_the_installed_copy(wheel_env: Path) -> None:
     out = _run(
         wheel_env,
-        "import wbc, wbc.sim, wbc.tasks, wbc.sim.slip, wbc.sim.biped, pinocchio; "
-        "print(wbc.__file__); print(wbc.sim.__file__); print(wbc.tasks.__file__)",
+        "import wbc, wbc.sim, wbc.tasks, wbc.sim.slip, wbc.sim.biped, wbc.robots, pinocchio; "
+        "print(wbc.__file__); print(wbc.sim.__file__); print(wbc.tasks.__file__); "
+        "print(wbc.robots.__file__)",
     )
     for line in out.split():
         assert str(wheel_env) in line, f"{line} is not inside the wheel's venv"
@@ -88,6 +90,19 @@ def test_wheel_ships_the_urdf(wheel_env: Path) -> None:
         "print(r.files('wbc.sim').joinpath('data/biped5.urdf').is_file())",
     )
     assert out.strip() == "True"
+
+
+def test_wheel_declares_the_robots_extra(wheel_env: Path) -> None:
+    """The robots extra names the loaders (example-robot-data >= 6 alone has no Python
+    module), bounded; the test extra pulls it in."""
+    (meta,) = wheel_env.glob("lib/python*/site-packages/wbc-*.dist-info/METADATA")
+    lines = meta.read_text().splitlines()
+    assert "Provides-Extra: robots" in lines
+    requires = [x.removeprefix("Requires-Dist: ") for x in lines if x.startswith("Requires-Dist")]
+    robots = [r for r in requires if r.endswith('extra == "robots"')]
+    assert len(robots) == 1 and robots[0].startswith("example-robot-data-loaders")
+    assert "<6" in robots[0] and ">=5" in robots[0]
+    assert any(r.startswith("wbc[robots]") and r.endswith('extra == "test"') for r in requires)
 
 
 def test_wheel_console_script(wheel_env: Path) -> None:

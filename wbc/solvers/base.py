@@ -109,22 +109,23 @@ class Solution:
 
 #: solvers whose law cannot enforce constraints (they solve without them)
 IGNORES_CONSTRAINTS = frozenset({"fl", "nullspace"})
-# per stack, the (solver, constraints) already warned about
-_WARNED: weakref.WeakKeyDictionary[Stack, set[tuple]] = weakref.WeakKeyDictionary()
+# (id of a stack, solver) -> (weak reference to the stack, its number of constraints
+# when warned); an entry leaves with its stack
+_WARNED: dict[tuple[int, str], tuple[weakref.ref, int]] = {}
 
 
 def warn_ignored_constraints(solver: str, stack: Stack) -> None:
-    """One ConstraintIgnoredWarning per stack and constraint list when `solver` is one
-    of `IGNORES_CONSTRAINTS` and `stack` has constraints (nothing otherwise)."""
-    constraints = stack.constraints
-    if not constraints or solver not in IGNORES_CONSTRAINTS:
+    """One ConstraintIgnoredWarning per stack and solver of `IGNORES_CONSTRAINTS` (again
+    when constraints are added); nothing for a stack without constraints."""
+    n = len(stack.constraints)
+    if not n or solver not in IGNORES_CONSTRAINTS:
         return
-    key = (solver, tuple(constraints))
-    seen = _WARNED.setdefault(stack, set())
-    if key in seen:
+    key = (id(stack), solver)
+    seen = _WARNED.get(key)
+    if seen is not None and seen[1] == n and seen[0]() is stack:
         return
-    seen.add(key)
-    names = ", ".join(f"{c.name} ({type(c).__name__})" for c in constraints)
+    _WARNED[key] = (weakref.ref(stack, lambda _, key=key: _WARNED.pop(key, None)), n)
+    names = ", ".join(f"{c.name} ({type(c).__name__})" for c in stack.constraints)
     warnings.warn(
         f"{solver} cannot enforce constraints and ignores {names}: Solution.violation "
         "reports how far they are violated (wqp and hqp enforce them)",
@@ -147,7 +148,7 @@ def make_solution(
     """A Solution from the decision vector x = [qdd; tau; lambda], or from `tau` and a
     function computing x on first access (diagnostics a controller may never read);
     warns if `solver` ignores the stack's constraints (`warn_ignored_constraints`)."""
-    if stack.constraints:
+    if stack.constraints and solver in IGNORES_CONSTRAINTS:
         warn_ignored_constraints(solver, stack)
     if tau is None:
         nv = state.nv

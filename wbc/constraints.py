@@ -416,8 +416,14 @@ class JointLimits(Constraint):
     (1e10) mean none, URDF velocity limits <= 0 mean none, and a URDF joint with
     lower >= upper (URDF's unset 0, 0) has no position limit.
 
+    The bounds assume constant qdd over dt, so dt must be at least twice the control
+    period h (TSID's constructor doubles its dt): a semi-implicit Euler step moves the
+    joint by h v + h^2 qdd, twice the h^2 / 2 the bound allows for, and with dt = h the
+    sample arm of tests/test_joint_limits.py overshoots its limit by 4e-5 rad and
+    diverges; with dt = 2 h to 50 h it holds to 1e-15 rad.
+
     Args:
-        dt: horizon [s] (> 0): TSID uses twice the control period.
+        dt: horizon [s] (> 0), at least twice the control period.
         lower, upper: position limits [rad or m], one number or an array over the
             velocity coordinates (nv,) or in the model's q layout (nq,) (entries of
             coordinates without a position limit are ignored); None: the model's.

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 import runpy
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,18 @@ def test_stages_split_the_step(capsys: pytest.CaptureFixture[str]) -> None:
     assert "backend" in table and "stages of a step" in table
 
 
+def test_the_laws_time_the_constrained_stacks_without_a_warning() -> None:
+    """The bench gives fl and nullspace the QPs' stacks, constraints included: by design,
+    so their ConstraintIgnoredWarning stays out of the bench's output."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for run in (timing.time_solvers, timing.time_stages):
+            scenario = timing.biped_scenario(n_states=4)  # stacks not warned about yet
+            assert scenario.stacks["single"].constraints
+            run(scenario, ["fl", "nullspace"], samples=2)
+
+
+@pytest.mark.filterwarnings("ignore::wbc.exceptions.ConstraintIgnoredWarning")
 def test_fused_floor_step_equals_fl() -> None:
     """The hand-written floor step computes what `fl` computes, at every state."""
     scenario = timing.biped_scenario(n_states=8)

@@ -19,6 +19,7 @@ import math
 import os
 import platform
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -28,7 +29,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from wbc import constraints as C
-from wbc.exceptions import NoSolutionFound
+from wbc.exceptions import ConstraintIgnoredWarning, NoSolutionFound
 from wbc.model import Contact, RobotModel
 from wbc.reduced import nullspace_basis
 from wbc.sim.biped import Biped, build_model
@@ -259,6 +260,16 @@ def _stats(ns: list[int], cpu: list[int]) -> dict[str, float]:
     }
 
 
+@contextlib.contextmanager
+def same_stacks_for_every_solver() -> Iterator[None]:
+    """No ConstraintIgnoredWarning inside: the bench times every solver on the same
+    stacks, so fl and nullspace ignoring the QPs' constraints is by design here."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConstraintIgnoredWarning)
+        yield
+
+
+@same_stacks_for_every_solver()
 def time_solvers(
     scenario: Scenario, names: Sequence[str], samples: int, warmup: int = 50
 ) -> dict[str, Any]:
@@ -333,6 +344,7 @@ class _TimedBackend:
 STAGES = ("update", "tasks", "backend", "rest")
 
 
+@same_stacks_for_every_solver()
 def time_stages(scenario: Scenario, names: Sequence[str], samples: int) -> dict[str, Any]:
     """Median cost of each stage of one control step [us], per solver and phase.
 

@@ -62,6 +62,7 @@ def test_bench_scenario_still_gives_the_recorded_states(recorded):
             np.testing.assert_allclose(value, recorded[key], rtol=1e-12, atol=1e-12, err_msg=key)
 
 
+@pytest.mark.filterwarnings("ignore::wbc.exceptions.ConstraintIgnoredWarning")  # the QPs' stacks
 @pytest.mark.parametrize("phase", rec.PHASES)
 @pytest.mark.parametrize("solver", rec.SOLVERS)
 def test_solver_matches_the_recorded_reference(scenario, recorded, solver, phase):

@@ -446,6 +446,7 @@ def test_every_backend_agrees_with_proxqp(name: str, backend: str) -> None:
         assert sol.iterations > 0
 
 
+@pytest.mark.filterwarnings("ignore::wbc.exceptions.ConstraintIgnoredWarning")  # the QPs' stacks
 @pytest.mark.parametrize("name", ["fl", "nullspace", "wqp", "hqp"])
 def test_a_control_step_leaves_no_reference_cycles(name: str) -> None:
     """Refcounting alone frees a step (diagnostics read too), so a control loop can run

@@ -64,10 +64,11 @@ def full_problem(solver, stack, state) -> QpProblem:
     """The full form of the wqp problem as the kernels fill it (the proxqp path)."""
     f = solver.formulation
     eqs = stack.compute(state)
-    ws, W, Wt, kind = solver._prepare(stack, state, eqs.torque)
-    J = eqs.J
-    cost = ws.cost(J, eqs.bias, eqs.acc_ref, eqs.row_weights, 0, J.shape[0], W, Wt, kind)
-    assert f is solver.formulation
+    dist, terms, _ = solver._plan(eqs, state)
+    ws, generic = f.workspace(stack, state, solver.backend)
+    ws.tick(state, *dist, generic)
+    (r0, r1, W, Wt, kind, _), = terms  # wqp: one level
+    cost = ws.cost(eqs.J, eqs.bias, eqs.acc_ref, eqs.row_weights, r0, r1, W, Wt, kind)
     return ws.full_problem(state, cost)
 
 
@@ -170,9 +171,24 @@ def test_wqp_is_the_exact_solution_of_the_pre_rewrite_problem(phase: str) -> Non
         np.testing.assert_allclose(sol.x, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
+def _level_by_level(monkeypatch) -> None:
+    """hqp's per-level path (`Workspace.level` + `solve` per level) instead of the one
+    kernel call for all levels (`Workspace.solve_levels`), which then only fills R."""
+
+    def per_level(ws, R, kp, kd, w, groups, table, warm):
+        qf.builtin_rows(ws.state.buf, R, groups)
+        return None
+
+    monkeypatch.setattr(qf.Workspace, "solve_levels", per_level)
+
+
 @pytest.mark.parametrize("phase", PHASES)
-def test_hqp_is_the_exact_cascade_of_the_pre_rewrite_problems(phase: str) -> None:
-    solver = get_solver("hqp")
+def test_hqp_is_the_exact_cascade_of_the_pre_rewrite_problems(phase: str, monkeypatch) -> None:
+    """Level by level, each level's x against the exact (decimal) cascade; and the one
+    kernel call for all levels (`wbc.kernels.qp.levels`) gives the same x."""
+    fused, solver = get_solver("hqp"), get_solver("hqp")
+    stack = SC.stacks[phase]
+    expected = [fused.solve(stack, state).x for state in states(phase)]
     levels = []
     inner = solver.backend.solve
 
@@ -182,13 +198,15 @@ def test_hqp_is_the_exact_cascade_of_the_pre_rewrite_problems(phase: str) -> Non
         return x, it
 
     solver.backend.solve = keep
-    for state in states(phase):
-        stack = SC.stacks[phase]
+    _level_by_level(monkeypatch)
+    for state, x in zip(states(phase), expected, strict=True):
         levels.clear()
         sol = solver.solve(stack, state)
+        assert len(levels) == len(stack.compute(state).levels)
         ref, routes = O.exact_hp_hqp(stack, state, list(levels))
         assert routes < 1e-40
         np.testing.assert_allclose(sol.x, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+        np.testing.assert_allclose(x, sol.x, rtol=0, atol=1e-14 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("name", ["wqp", "hqp"])

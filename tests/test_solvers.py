@@ -25,6 +25,7 @@ from wbc.exceptions import (
 from wbc.reduced import contact_dynamics, distribute_torques, projector
 from wbc.sim.biped import Biped
 from wbc.solvers import available_backends, available_solvers, get_solver, solve
+from wbc.solvers import qp_formulation as qf
 from wbc.solvers.base import Solver, register_solver, torque_norm
 from wbc.solvers.wqp import ProxqpBackend, QpProblem
 from wbc.stack import Stack
@@ -552,6 +553,7 @@ def test_solution_fields_name_status_and_summed_iterations() -> None:
         sol = get_solver(name).solve(st, s)
         assert (sol.solver, sol.status) == (name, "solved")
         assert isinstance(sol.iterations, int)
+    fused = get_solver("hqp").solve(stack, s)  # all levels in one kernel call
     hqp = get_solver("hqp")
     seen = []
     solve_level = hqp.backend.solve
@@ -562,8 +564,12 @@ def test_solution_fields_name_status_and_summed_iterations() -> None:
         return x, it
 
     hqp.backend.solve = counting
-    sol = hqp.solve(stack, s)
+    with pytest.MonkeyPatch.context() as m:  # level by level
+        m.setattr(qf.Workspace, "solve_levels", lambda ws, R, kp, kd, w, groups, *_: (
+            qf.builtin_rows(ws.state.buf, R, groups)))  # fmt: skip
+        sol = hqp.solve(stack, s)
     assert len(seen) == 3 and min(seen) > 0 and sol.iterations == sum(seen)
+    assert fused.iterations == sol.iterations
     assert get_solver("wqp").solve(stack, s).iterations > 0
 
 

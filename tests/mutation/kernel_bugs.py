@@ -48,6 +48,16 @@ BUGS = [
      ["tests/test_law_kernels.py"], "Mc^-1: sign of the contact correction"),
     ("wbc/kernels/linalg.py", "    if lo <= rcond * hi:", "    if lo <= rcond / hi:",
      ["tests/test_law_kernels.py"], "LU pivot test not relative"),
+    ("tasks/walking_kernels.py", "        lam_z = fz\n", "",
+     ["tests/test_walking_kernels.py"], "double support: the rear force from the unshifted lambda"),
+    ("tasks/walking_kernels.py", "if math.hypot(dx, dz) < par[WALK_L0]:", "if True:",
+     ["tests/test_walking_kernels.py"], "double support: a front spring longer than l0 pulls"),
+    ("tasks/paper_kernels.py", "if push_only and length >= l0:",
+     "if push_only and length > l0 + 1.0:", ["tests/test_paper_task_kernels.py"],
+     "SLIP task: push-only ignored"),
+    ("wbc/kernels/qp.py", "            lr0, lr1 = ltab[i - 1, 0], ltab[i - 1, 1]",
+     "            lr0, lr1 = ltab[i - 1, 0], ltab[i - 1, 0]",
+     ["tests/test_qp_kernels.py"], "hqp in one call: the previous level not locked"),
 ]
 
 

@@ -341,6 +341,28 @@ class _TimedBackend:
         return getattr(self.inner, name)
 
 
+@contextlib.contextmanager
+def _timed_levels(timed: _TimedBackend) -> Iterator[None]:
+    """Also add the calls of `Workspace.solve_levels` (every QP level built and solved
+    in one kernel call, DAQP included) to `timed.ns` while in the block."""
+    from wbc.solvers.qp_formulation import Workspace
+
+    inner = Workspace.solve_levels
+
+    def solve_levels(ws: Workspace, *args: Any) -> Any:
+        t0 = time.perf_counter_ns()
+        try:
+            return inner(ws, *args)
+        finally:
+            timed.ns += time.perf_counter_ns() - t0
+
+    Workspace.solve_levels = solve_levels
+    try:
+        yield
+    finally:
+        Workspace.solve_levels = inner
+
+
 STAGES = ("update", "tasks", "backend", "rest")
 
 
@@ -350,14 +372,12 @@ def time_stages(scenario: Scenario, names: Sequence[str], samples: int) -> dict[
 
     Stages: "update" (`RobotModel.update`), "tasks" (`Stack.compute` plus the PD
     references the solver reads: force_ref for nullspace, acc_ref otherwise), "backend"
-    (the QP backend's calls: ProxQP update + solve, all levels for hqp; 0 for fl and
-    nullspace) and "rest" (the solver's own work: the law, or building the QP and the
-    Solution). Each tick runs the stack linearization once more than a controller
-    would, to time it alone; "rest" is the solve minus the two others, tick by tick.
+    (the QP backend's calls, all levels for hqp: the kernel call that builds and solves
+    them with DAQP, or ProxQP's update + solve; 0 for fl and nullspace) and "rest" (the
+    solver's own work: the law, or building the QP and the Solution). Each tick runs
+    the stack linearization once more than a controller would, to time it alone;
+    "rest" is the solve minus the two others, tick by tick.
     """
-
-
-    robot, clock = scenario.robot, time.perf_counter_ns
     out: dict[str, Any] = {}
     for name in names:
         solver = get_solver(name)
@@ -365,27 +385,35 @@ def time_stages(scenario: Scenario, names: Sequence[str], samples: int) -> dict[
         if hasattr(solver, "backend"):
             timed = solver.backend = _TimedBackend(solver.backend)
         ref = "force_ref" if name == "nullspace" else "acc_ref"
-        out[name] = {}
-        for phase in PHASES:
-            stack, seq = scenario.stacks[phase], scenario.states[phase]
-            rows = []
-            for i in range(50 + samples):
-                q, v, contacts = seq[i % len(seq)]
-                scenario.set_targets(phase, i % len(seq))
-                t0 = clock()
-                state = robot.update(q, v, contacts)
-                t1 = clock()
-                getattr(stack.compute(state), ref)
-                if timed is not None:
-                    timed.ns = 0
-                t2 = clock()
-                solver.solve(stack, state)
-                t3 = clock()
-                backend = timed.ns if timed is not None else 0
-                if i >= 50:
-                    rows.append((t1 - t0, t2 - t1, backend, t3 - t2 - (t2 - t1) - backend))
-            med = np.median(np.asarray(rows, dtype=float), axis=0) / 1e3
-            out[name][phase] = dict(zip(STAGES, (float(x) for x in med), strict=True))
+        with _timed_levels(timed) if timed is not None else contextlib.nullcontext():
+            out[name] = _stage_medians(scenario, solver, timed, ref, samples)
+    return out
+
+
+def _stage_medians(scenario: Scenario, solver: Any, timed: Any, ref: str, samples: int) -> dict:
+    """`time_stages` of one solver: per phase, the median of each stage [us]."""
+    robot, clock = scenario.robot, time.perf_counter_ns
+    out: dict[str, Any] = {}
+    for phase in PHASES:
+        stack, seq = scenario.stacks[phase], scenario.states[phase]
+        rows = []
+        for i in range(50 + samples):
+            q, v, contacts = seq[i % len(seq)]
+            scenario.set_targets(phase, i % len(seq))
+            t0 = clock()
+            state = robot.update(q, v, contacts)
+            t1 = clock()
+            getattr(stack.compute(state), ref)
+            if timed is not None:
+                timed.ns = 0
+            t2 = clock()
+            solver.solve(stack, state)
+            t3 = clock()
+            backend = timed.ns if timed is not None else 0
+            if i >= 50:
+                rows.append((t1 - t0, t2 - t1, backend, t3 - t2 - (t2 - t1) - backend))
+        med = np.median(np.asarray(rows, dtype=float), axis=0) / 1e3
+        out[phase] = dict(zip(STAGES, (float(x) for x in med), strict=True))
     return out
 
 

@@ -1044,6 +1044,21 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     return _after_daqp(tab, slot, flag, iters)
 
 
+@numba.njit
+def _start(tab, buf, R, groups, Wd, Wtd, dkind):  # pragma: no cover - compiled in
+    """A tick's shared part: the built-in rows of R, `tick`'s and the reduced form's
+    (module docstring), v copied; returns a status."""
+    builtin_rows(buf, R, groups)
+    status = _tick(tab, buf, Wd, Wtd, dkind)
+    if status == OK:
+        status = _tick_reduced(tab, buf)
+    nv = tab[T_NV]
+    v = _v(tab[A_VV], nv)
+    for i in range(nv):
+        v[i] = buf[tab[T_OV] + i]
+    return status
+
+
 _U3 = types.UniTuple(types.int64, 3)
 
 
@@ -1057,16 +1072,9 @@ def first(tab, buf, R, groups, kp, kd, w, wscalar, r0, r1, Wd, Wtd, dkind, W, Wt
     torque tasks W, Wt, wkind) and its solution (`_solve`: DAQP from the active set of
     warm-start `slot` if `warm`). Returns (status, DAQP's exit flag, iterations); a
     status != 0 stops before the solve."""
-    builtin_rows(buf, R, groups)
-    status = _tick(tab, buf, Wd, Wtd, dkind)
-    if status == OK:
-        status = _tick_reduced(tab, buf)
+    status = _start(tab, buf, R, groups, Wd, Wtd, dkind)
     if status != OK:
         return (status, np.int64(0), np.int64(0))
-    nv = tab[T_NV]
-    v = _v(tab[A_VV], nv)
-    for i in range(nv):
-        v[i] = buf[tab[T_OV] + i]
     status = _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, 0, 0, R[:0], False)
     if status != OK:
         return (status, np.int64(0), np.int64(0))
@@ -1083,6 +1091,46 @@ def next_level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, s
         return (status, np.int64(0), np.int64(0))
     flag, iters = _solve(tab, slot, warm)
     return (np.int64(OK), flag, iters)
+
+
+_U4 = types.UniTuple(types.int64, 4)
+_I2 = types.Array(types.int64, 2, "C")
+
+
+@jit(_U4(_TAB, _BUFW, _RW, _G, _R1, _R1, _R1, _F, _R2, _R1, _I, _I2, _B, _W2))
+def levels(tab, buf, R, groups, kp, kd, w, wscalar, Wd, Wtd, dkind, ltab, warm, X):
+    """Every level of hqp in one call: `first` for level 0, then `next_level` for each
+    next one, level i in warm-start slot i. `ltab` (int64, one row per level): rows
+    r0, r1 of R, wkind, addresses of W (na x na, C order) and W tau_d (na), rows of Jt
+    and its address (C order, (rows, na)); X (levels, nx) gets each level's x. Stops at
+    the first level whose status is not OK or whose DAQP flag is not 1 (solved).
+    Returns (status, DAQP's flag, iterations, levels solved)."""
+    na, nx = tab[T_NA], tab[T_NX]
+    iters = np.int64(0)
+    status = _start(tab, buf, R, groups, Wd, Wtd, dkind)
+    if status != OK:
+        return (status, np.int64(0), iters, np.int64(0))
+    x = _v(tab[A_X], nx)
+    for i in range(ltab.shape[0]):
+        r0, r1, wkind = ltab[i, 0], ltab[i, 1], ltab[i, 2]
+        W, Wt = _m(ltab[i, 3], na, na), _v(ltab[i, 4], na)
+        if i == 0:
+            status = _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, 0, 0,
+                            _m(ltab[i, 6], 0, na), False)  # fmt: skip
+        else:
+            lr0, lr1 = ltab[i - 1, 0], ltab[i - 1, 1]
+            Jt = _m(ltab[i - 1, 6], ltab[i - 1, 5], na)
+            status = _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt,
+                            True)  # fmt: skip
+        if status != OK:
+            return (status, np.int64(0), iters, np.int64(i))
+        flag, it = _solve(tab, i, warm)
+        iters += it
+        if flag != 1:
+            return (np.int64(OK), flag, iters, np.int64(i))
+        for j in range(nx):
+            X[i, j] = x[j]
+    return (np.int64(OK), np.int64(1), iters, np.int64(ltab.shape[0]))
 
 
 @jit("UniTuple(int64, 2)(int64[::1], int64, int64, int64)")

@@ -14,6 +14,9 @@ feasible only up to rounding. With "proxqp" and the qpsolvers backends the locks
 equality rows of the full form; such a level is feasible only up to rounding when
 inequalities are active, which ProxQP's closest-feasible mode absorbs with a minimal
 slack ("slack-bounded"; see `ProxqpBackend.feasibility_tol`).
+With "daqp" every level of a tick is built and solved in one kernel call
+(`wbc.kernels.qp.levels`; wqp is its one-level case); a tick in which some level needs
+the ProxQP fallback (or DAQP from Python) is solved again level by level.
 
 Weights act only within a level; the `projected` flag is not used. A one-level stack
 gives exactly the `wqp` problem. The backend keeps what it can per level and structure
@@ -27,11 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from wbc.model import State
-from wbc.solvers.base import Solution, make_solution, register_solver, torque_quadratic
-from wbc.solvers.qp_formulation import _NO_JT, NO_GROUPS, task_rows
+from wbc.solvers.base import register_solver, torque_quadratic
+from wbc.solvers.qp_formulation import _NO_JT
 from wbc.solvers.wqp import QpSolver
-from wbc.stack import LevelEquations, Stack
+from wbc.stack import LevelEquations
 
 
 def _torque_rows(lev: LevelEquations, na: int) -> np.ndarray:
@@ -64,50 +66,16 @@ class HierarchicalQP(QpSolver):
             options["warm_start"] = warm_start
         super().__init__(backend, *args, **options)
 
-    def _solve(self, stack: Stack, state: State) -> Solution:
-        reduced = self.backend.reduced  # then the kernel fills the built-in rows
-        eqs = stack.begin(state) if reduced else stack.compute(state)
-        levels = eqs.levels
-        f, na = self.formulation, state.na
-        # The contact-distribution term follows the whole stack's torque tasks (as fl's
-        # eq. (27) does) at every level.
-        ws, *_ = self._prepare(stack, state, eqs.torque)
-        w = eqs.row_weights
-        if reduced:
-            R, kp, kd, groups = task_rows(eqs)
-        else:
-            J, bias, acc_ref = eqs.J, eqs.bias, eqs.acc_ref
-        names = state.contact_set.names
-        iterations, lock, locks = 0, None, []
-        x = None
-        # A stack without tasks still gets one (regularization-only) problem.
-        for i, lev in enumerate(levels or [None]):
-            if lev is None:
-                r0 = r1 = 0
-                W, Wt, kind = f.dense(None, None, na)
-            else:
-                sl = lev.rows
-                r0, r1 = sl.start, sl.stop
-                torque = lev.torque
-                if torque:
-                    W, Wt, kind = f.dense(*torque_quadratic(torque, na), na)
-                else:
-                    W, Wt, kind = f.dense(None, None, na)
-            if reduced:
-                fill = groups if i == 0 else NO_GROUPS  # the first level's kernel fills R
-                p = ws.level(i, R, kp, kd, w, r0, r1, W, Wt, kind, lock, fill)
-            else:
-                p = ws.full_problem(state, ws.cost(J, bias, acc_ref, w, r0, r1, W, Wt, kind),
-                                    locks)  # fmt: skip
-            x, it = self.backend.solve(("hqp", names, i), p)
-            iterations += it
-            if i + 1 < len(levels):
-                lock = (r0, r1, _torque_rows(lev, na), x)
-                locks.append(lock)
-        if reduced:
-            return make_solution(self.name, stack, state, eqs, x, "solved", iterations)
-        rows = (p.C, p.l, p.u)
-        return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
+    def _level_terms(self, eqs: Any, na: int, dist: tuple) -> list[tuple]:
+        """Per level of the stack (`QpSolver._level_terms`); a stack without tasks gets
+        one (regularization-only) level."""
+        f = self.formulation
+        terms = []
+        for lev in eqs.levels:
+            sl, torque = lev.rows, lev.torque
+            dense = f.dense(*torque_quadratic(torque, na), na)  # (None, None): no torque task
+            terms.append((sl.start, sl.stop, *dense, _torque_rows(lev, na)))
+        return terms or [(0, 0, *f.dense(None, None, na), _NO_JT[na])]
 
     def __repr__(self) -> str:
         return f"HierarchicalQP(backend={self.backend.name!r})"

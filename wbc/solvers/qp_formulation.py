@@ -451,6 +451,36 @@ class Workspace:
             flag, iters = self._python_daqp(options)
         return flag, iters
 
+    def solve_levels(
+        self, R: np.ndarray, kp: np.ndarray, kd: np.ndarray, w: Any, groups: np.ndarray,
+        table: tuple[np.ndarray, tuple], warm: bool,
+    ) -> tuple[np.ndarray, str, int] | None:  # fmt: skip
+        """Every level of hqp in one kernel call (`wbc.kernels.qp.levels`, after
+        `begin`; `table`: its level table and the arrays it points to): (x, "solved",
+        iterations), or None when a level needs `level` and `solve` one at a time (a
+        failure before or in DAQP, which they hand to the fallback; DAQP called from
+        Python). The rows of R are filled either way."""
+        st = self.state
+        if not self.tab[kq.T_CROUTE]:
+            builtin_rows(st.buf, R, groups)
+            return None
+        if self.from_buffer:
+            buf = st.buf
+        else:  # the kernel reads a copy: the rows from the State's own buffer first
+            buf = self.buffer(st)
+            builtin_rows(st.buf, R, groups)
+            groups = NO_GROUPS
+        Wd, Wtd, dk = self._dist
+        wv, ws = (_EMPTY, w) if type(w) is float else (w, 0.0)
+        ltab = table[0]
+        X = np.empty((ltab.shape[0], self.nx))
+        _, _, iterations, done = kq.levels(self.tab, buf, R, groups, kp, kd, wv, ws,
+                                           Wd, Wtd, dk, ltab, warm, X)  # fmt: skip
+        if done < ltab.shape[0]:
+            return None
+        self.x[:] = X[-1]
+        return X[-1], "solved", int(iterations)
+
     def _python_daqp(self, options: dict) -> tuple[int, int]:
         import daqp
 

@@ -49,6 +49,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
+from wbc.kernels import memory
 from wbc.model import State
 from wbc.solvers.base import Solution, Solver, make_solution, register_solver, torque_quadratic
 from wbc.solvers.qp_backends import (
@@ -59,7 +62,7 @@ from wbc.solvers.qp_backends import (
     available_backends,
     make_backend,
 )
-from wbc.solvers.qp_formulation import QpFormulation, task_rows
+from wbc.solvers.qp_formulation import _NO_JT, NO_GROUPS, QpFormulation, task_rows
 from wbc.stack import Stack
 
 __all__ = [
@@ -95,43 +98,81 @@ class QpSolver(Solver):
     ) -> None:
         self.backend = make_backend(backend, **backend_options)
         self.formulation = QpFormulation(regularization, distribution)
+        self._plans: dict[tuple, tuple] = {}  # `_plan`
 
-    def _prepare(self, stack: Stack, state: State, torque: list) -> tuple:
-        """The tick's Workspace with `tick` run, and the whole stack's torque tasks as
-        (W dense, W tau_d, kind) (they give the distribution term)."""
-        f, na = self.formulation, state.na
+    def _solve(self, stack: Stack, state: State) -> Solution:
+        """The cascade of `_level_terms` (wqp: one level), each level with the higher
+        ones locked; with the reduced form all levels in one kernel call when they all
+        solve (`Workspace.solve_levels`), else level by level (the backend's fallback)."""
+        reduced = self.backend.reduced  # then the kernel fills the built-in rows
+        eqs = stack.begin(state) if reduced else stack.compute(state)
+        # The contact-distribution term follows the whole stack's torque tasks (as fl's
+        # eq. (27) does) at every level.
+        dist, terms, table = self._plan(eqs, state)
+        f = self.formulation
         ws, generic = f.workspace(stack, state, self.backend)
-        if torque:
-            W, Wt, kind = f.dense(*torque_quadratic(torque, na), na)
+        if reduced:
+            ws.begin(state, *dist, generic)
         else:
-            W, Wt, kind = f.dense(None, None, na)
-        if self.backend.reduced:
-            ws.begin(state, W, Wt, kind, generic)
+            ws.tick(state, *dist, generic)
+        w = eqs.row_weights
+        if reduced:
+            R, kp, kd, groups = task_rows(eqs)
+            done = ws.solve_levels(R, kp, kd, w, groups, table, self.backend.warm_start)
+            if done is not None:
+                return make_solution(self.name, stack, state, eqs, *done)
+            groups = NO_GROUPS  # the kernel filled the rows; on level by level
         else:
-            ws.tick(state, W, Wt, kind, generic)
-        return ws, W, Wt, kind
+            J, bias, acc_ref = eqs.J, eqs.bias, eqs.acc_ref
+        names = state.contact_set.names
+        iterations, lock, locks = 0, None, []
+        for i, (r0, r1, W, Wt, kind, Jt) in enumerate(terms):
+            if reduced:
+                fill = groups if i == 0 else NO_GROUPS  # the first level's kernel fills R
+                p = ws.level(i, R, kp, kd, w, r0, r1, W, Wt, kind, lock, fill)
+            else:
+                p = ws.full_problem(state, ws.cost(J, bias, acc_ref, w, r0, r1, W, Wt, kind),
+                                    locks)  # fmt: skip
+            x, it = self.backend.solve((self.name, names, i), p)
+            iterations += it
+            lock = (r0, r1, Jt, x)
+            locks.append(lock)
+        rows = None if reduced else (p.C, p.l, p.u)
+        return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
+
+    def _level_terms(self, eqs: Any, na: int, dist: tuple) -> list[tuple]:
+        """Per level: its rows r0, r1, its torque tasks' (W dense, W tau_d, kind) and
+        stacked Jacobians Jt. wqp: one level, every row and the whole stack's torque
+        tasks (`dist`)."""
+        return [(0, eqs.R.shape[0], *dist, _NO_JT[na])]
+
+    def _plan(self, eqs: Any, state: State) -> tuple[tuple, list[tuple], tuple]:
+        """(the whole stack's torque tasks as (W dense, W tau_d, kind), `_level_terms`,
+        `wbc.kernels.qp.levels`' table of them with the arrays it points to), cached
+        per layout, active contacts and torque equations (their W are cached per
+        equation, and the entry keeps the objects whose ids are its key)."""
+        torque, na = eqs.torque, state.na
+        key = (id(eqs._lay), id(state.contact_set), *[id(eq) for eq, _, _ in torque])
+        hit = self._plans.get(key)
+        if hit is None:
+            if len(self._plans) >= 64:
+                self._plans.clear()
+            dist = self.formulation.dense(*torque_quadratic(torque, na), na)
+            terms = self._level_terms(eqs, na, dist)
+            keep, rows = [eqs._lay, state.contact_set, torque], []
+            for r0, r1, W, Wt, kind, Jt in terms:
+                arrays = [np.ascontiguousarray(a, dtype=float) for a in (W, Wt, Jt)]
+                keep += arrays
+                rows.append([r0, r1, kind, *(memory.address(a) for a in arrays[:2]),
+                             Jt.shape[0], memory.address(arrays[2])])  # fmt: skip
+            table = (np.array(rows, dtype=np.int64), tuple(keep))
+            hit = self._plans[key] = (dist, terms, table)
+        return hit
 
 
 @register_solver("wqp")
 class WeightedQP(QpSolver):
     """One weighted QP (module docstring; arguments of `QpSolver`)."""
-
-    def _solve(self, stack: Stack, state: State) -> Solution:
-        reduced = self.backend.reduced  # then the kernel fills the built-in rows
-        eqs = stack.begin(state) if reduced else stack.compute(state)
-        ws, W, Wt, kind = self._prepare(stack, state, eqs.torque)
-        if reduced:
-            R, kp, kd, groups = task_rows(eqs)
-            p = ws.level(0, R, kp, kd, eqs.row_weights, 0, R.shape[0], W, Wt, kind,
-                         groups=groups)  # fmt: skip
-            x, iterations = self.backend.solve(("wqp", state.contact_set.names), p)
-            return make_solution(self.name, stack, state, eqs, x, "solved", iterations)
-        J = eqs.J
-        p = ws.full_problem(state, ws.cost(J, eqs.bias, eqs.acc_ref, eqs.row_weights, 0,
-                                           J.shape[0], W, Wt, kind))  # fmt: skip
-        x, iterations = self.backend.solve(("wqp", state.contact_set.names), p)
-        rows = (p.C, p.l, p.u)
-        return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
 
     def __repr__(self) -> str:
         return f"WeightedQP(backend={self.backend.name!r})"

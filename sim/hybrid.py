@@ -237,13 +237,14 @@ class HybridSimulator:
         self._cached = self._terms_x = self._terms_stored = False
         self._prepared: float | None = None  # the step of h [s] the sample has begun
         self._row_address = 0  # the log row reserved for the current sample (0: none)
-        self._hold_torque, self._sample = pk.hold_torque, pk.sample
+        self._hold_torque, self._hold_solve, self._sample = pk.hold_torque, pk.hold_solve, pk.sample
         self._rk4_begin, self._rk4_stage = pk.rk4_begin, pk.rk4_stage
         self._rk4_stage_double, self._double_solve = pk.rk4_stage_double, pk.double_solve
         self._guards_k, self._chain_rates = pk.guards, pk.close_chain_rates
         self._stage_chain = pk.chain_code(pk.XS, True)  # close a stage state's chain
         self._end_chain = pk.chain_code(pk.XN, True)
         self._step_end = pk.guard_code(pk.XN, pk.FG, 1)  # guards of a step, adopted if none fell
+        self._step_end_forces = pk.guard_code(pk.XN, pk.FG, 1, True)  # ... with its forces
         self._at_sample = pk.guard_code(pk.X, pk.F, 2)  # new guards at a sample's forces
         self._at_x = pk.guard_code(pk.X, pk.FG, 2)  # new guards at x
         self._probe_x = pk.guard_code(pk.X, pk.FG, 0)  # values at x only
@@ -251,6 +252,9 @@ class HybridSimulator:
         self._plain_refs = (
             self._model, self._data, ws.q, ws.v, ws.tau, self._tab, ws.qs, ws.vs, ws.qn,
             pk.sample, pk.rk4_stage, pk.rk4_finish,
+        )  # fmt: skip
+        self._double_refs = (
+            self._model, self._data, ws.q, ws.v, ws.qn, ws.vn, ws.qdd_double, self._tab,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ public API
@@ -394,7 +398,9 @@ class HybridSimulator:
             tau, request = parse_output(u)  # else what a control loop passes, used as is
         events = self._log.events
         first = len(events)
-        plain = self._plain and not request
+        plain = 0 if request else self._plain
+        if plain == 2 and not self._terms_x:  # no kept terms at x (after a touchdown)
+            plain = 0
         if not plain and not self._hold_torque(self._tab, tau):  # held only if finite
             self._end(Outcome.DIVERGED, source="controller", tau=tau.tolist())
             return events[first:]
@@ -402,8 +408,10 @@ class HybridSimulator:
         every = self._every
         if every != 0 and self._k % every == 0:  # the sample's row, filled with its forces
             self._row_address = self._log.row_address()
-        if plain:
+        if plain == 1:
             self._plain_period(tau)
+        elif plain == 2:
+            self._plain_double_period(tau)
         else:
             if request and self._mode is Mode.DOUBLE:
                 self._takeoff("requested")
@@ -423,10 +431,9 @@ class HybridSimulator:
         return events[first:]
 
     def _plain_period(self, u: np.ndarray) -> None:
-        """The period of `step` in the common case (`_plain`: single support, no external
-        forces, one RK4 step per period, no strict contact checks) under the torque u:
-        the operations of `_settle`, `_record_sample` and `_integrate` there, without
-        their other cases (u is held by the sample's kernel, if finite)."""
+        """The period of `step` in single support's common case (`_plain` 1) under the
+        torque u: the operations of `_settle`, `_record_sample` and `_integrate` there,
+        without their other cases (u is held by the sample's kernel, if finite)."""
         model, data, q, v, tau, tab, qs, vs, qn, sample, stage, finish = self._plain_refs
         # the sample (`_contact_forces`), with the first RK4 stage
         pin.aba(model, data, q, v, u, _WORLD)
@@ -469,6 +476,50 @@ class HybridSimulator:
         if bits:  # the touchdown has just been armed
             self._armed = True
 
+    def _plain_double_period(self, u: np.ndarray) -> None:
+        """The period of `step` in double support's common case (`_plain` 2, the closed
+        chain's terms at x kept by the last step's end) under the torque u: the
+        operations of `_settle`, `_record_sample` and `_integrate` there.
+
+        Skipped, as they do nothing here: the loads' switch and resolution (no external
+        forces), the strict checks (off) and the cases of `_contact_forces`,
+        `_dynamics` and `_guards` that this one excludes: the sample solves from the
+        kept terms (`hold_solve`, as `_contact_forces` does with `_terms_x`), the
+        step's guards need XN's forces (its terms kept for the next sample,
+        `_end_terms`). The plant's take-off at the sample and the events within the
+        step go the general way (`_forced_takeoff`, `_step_event`).
+        """
+        model, data, q, v, qn, vn, acc, tab = self._double_refs
+        if not self._hold_solve(tab, u):  # held only if finite
+            self._end(Outcome.DIVERGED, source="controller", tau=u.tolist())
+            return
+        # the sample (`_contact_forces`), with the first RK4 stage and the guards at x
+        pin.centerOfMass(model, data, q, v, acc, False)
+        row = self._row_address
+        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # the row's only
+        t = self._t
+        h = (t + self._h) - t  # the step `_integrate` takes
+        status = self._sample(tab, u, ke, _PREPARE | _GUARDS, row, t, h)
+        self._fstatus, self._cached, self._prepared, self._g_valid = status, True, None, True
+        if status & _STANCE_PULLS:  # `_settle`'s take-off, then the period as `step`'s
+            self._forced_takeoff()
+            self._record_sample()
+            self._integrate(self._h)
+            return
+        self._record_sample()
+        # the RK4 step (`_rk4`) from the prepared first stage, XN's guards with its forces
+        if not self._double_stages(3):
+            self._end(Outcome.DIVERGED, source="integrator")
+            return
+        pin.centerOfMass(model, data, qn, vn, self._end_terms(True), False)
+        bits = self._guards_k(tab, self._step_end_forces)
+        if bits & _FELL:
+            self._step_event(h, bits)
+            self._integrate_to(t + self._h, self._h)
+            return
+        self._cached = False  # the step adopted (x = XN, its terms kept: `_terms_x`)
+        self._t = t + h
+
     def abort(self, outcome: Outcome = Outcome.CONTROLLER_FAILURE, **details: Any) -> SimLog:
         """End the run now with `outcome` (e.g. the controller found no solution)."""
         if not self._started:
@@ -502,14 +553,17 @@ class HybridSimulator:
         self._set_plain()
 
     def _set_plain(self) -> None:
-        """Whether `step` takes `_plain_period` (read there: single support, no external
-        forces, one RK4 step per period, no force guards)."""
-        self._plain = (
-            self._mode is Mode.SINGLE
-            and not self._loads.forces
-            and self.config.substeps == 1
-            and not self._force_guards_on
-        )
+        """The fast period `step` takes (0: none): without external forces, with one RK4
+        step per period and no strict contact checks, 1 (`_plain_period`) in single
+        support, 2 (`_plain_double_period`) in double support with the forced take-off
+        on (its guard needs the step end's forces, whose terms the next sample reuses)."""
+        c = self.config
+        plain = not self._loads.forces and c.substeps == 1
+        plain = plain and not (c.strict_unilateral or c.strict_friction)
+        if self._mode is Mode.SINGLE:
+            self._plain = 1 if plain else 0
+        else:
+            self._plain = 2 if plain and c.force_takeoff else 0
 
     def _set_armed(self, armed: bool) -> None:
         self._armed = armed
@@ -626,9 +680,10 @@ class HybridSimulator:
         merged = renew and self._mode is Mode.DOUBLE
         status = self._contact_forces(guards=merged)
         if status & _STANCE_PULLS and self._mode is Mode.DOUBLE and self.config.force_takeoff:
-            self._takeoff("stance normal force", stance_force=self._fs.tolist())
-            self._contact_forces()
-            renew, merged = True, False
+            self._forced_takeoff()
+        elif renew and not merged:  # else the last step's values still hold
+            self._guards(self._pk.X, self._at_sample)
+        self._g_valid = True
         if self._strict:
             c = self.config
             for foot, f in self._feet():
@@ -638,10 +693,14 @@ class HybridSimulator:
                 if c.strict_friction and f[1] > 0.0 and abs(f[0]) > c.mu * f[1]:
                     self._end(Outcome.FRICTION_VIOLATION, foot=foot, force=f.tolist())
                     return
-        if renew:  # else the last step's values still hold
-            if not merged:
-                self._guards(self._pk.X, self._at_sample)
-            self._g_valid = True
+
+    def _forced_takeoff(self) -> None:
+        """The stance (rear) normal force fell through 0 at the sample (`force_takeoff`):
+        take off, then the sample again in single support, with new guards there."""
+        self._takeoff("stance normal force", stance_force=self._fs.tolist())
+        self._contact_forces()
+        self._guards(self._pk.X, self._at_sample)
+        self._g_valid = True
 
     def _end(self, outcome: Outcome, **details: Any) -> None:
         """Log the final row (forces at the end state, if finite) and close the run."""
@@ -713,12 +772,22 @@ class HybridSimulator:
             else:
                 pin.aba(model, data, q, v, self._tau, fext)
             return self._ddq
-        if fext is None and s == _XN:  # `_double_terms` inline: the completion's Jacobian
-            pin.computeAllTerms(model, data, q, v)  # M, h, and data.a at qdd = 0
-            drift, r = pin.getFrameClassicalAcceleration(model, data, self._sw, LWA), self._nle
-        else:
-            drift, r = self._double_terms(q, v, s, False, fext, s != _XN)
-        store = store and fext is None
+        if fext is None and s == _XN:
+            return self._end_terms(store)
+        drift, r = self._double_terms(q, v, s, False, fext, s != _XN)
+        return self._double_qdd(drift, r, store and fext is None)
+
+    def _end_terms(self, store: bool) -> np.ndarray:
+        """`_dynamics` at XN without loads: `_double_terms` inline (the Jacobian is the
+        completion's, `_rk4`), then `_double_qdd`."""
+        model, data = self._model, self._data
+        pin.computeAllTerms(model, data, self._qn, self._vn)  # M, h, and data.a at qdd = 0
+        drift = pin.getFrameClassicalAcceleration(model, data, self._sw, LWA)
+        return self._double_qdd(drift, self._nle, store)
+
+    def _double_qdd(self, drift, r: np.ndarray, store: bool) -> np.ndarray:
+        """`double_solve` on pinocchio's terms (the drift's Motion, r), kept if `store`
+        (without loads); the qdd, a view of ACC."""
         self._double_solve(self._tab, drift.vector, r, _STORE if store else 0)
         self._terms_stored = store
         return self._qdd_double
@@ -760,36 +829,42 @@ class HybridSimulator:
         if self._prepared != h:  # else the sample has prepared the first stage
             self._rk4_begin(tab, h, cached)
         self._prepared = None
-        qs, vs = self._qs, self._vs
-        active = self._loads.active
-        if self._mode is Mode.SINGLE:
-            model, data, tau, stage = self._model, self._data, self._tau, self._rk4_stage
-            if active:
-                fext_at = self._fast.fext_at
-                for _ in range(3 if cached else 4):
-                    pin.aba(model, data, qs, vs, tau, fext_at(qs, active))
-                    sq = stage(tab)
-                return math.isfinite(sq)
-            if not cached:
-                pin.aba(model, data, qs, vs, tau, _WORLD)
-                stage(tab)
+        if self._mode is Mode.DOUBLE:
+            return self._double_stages(3 if cached else 4)
+        qs, vs, active = self._qs, self._vs, self._loads.active
+        model, data, tau, stage = self._model, self._data, self._tau, self._rk4_stage
+        if active:
+            fext_at = self._fast.fext_at
+            for _ in range(3 if cached else 4):
+                pin.aba(model, data, qs, vs, tau, fext_at(qs, active))
+                sq = stage(tab)
+            return math.isfinite(sq)
+        if not cached:
             pin.aba(model, data, qs, vs, tau, _WORLD)
             stage(tab)
-            pin.aba(model, data, qs, vs, tau, _WORLD)
-            stage(tab)
-            pin.aba(model, data, qs, vs, tau, _WORLD)
-            return math.isfinite(stage(tab))
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        stage(tab)
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        stage(tab)
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        return math.isfinite(stage(tab))
+
+    def _double_stages(self, n: int) -> bool:
+        """The last n stages of an RK4 step in double support (`rk4_stage_double`), each
+        stage state's chain closed first, then XN's rates (eq. (9)); False if XN is not
+        finite."""
+        tab, qs, vs, active = self._tab, self._qs, self._vs, self._loads.active
         pk, model, data, sw = self._pk, self._model, self._data, self._sw
         stage, chain_rates = self._rk4_stage_double, self._chain_rates
         if active:
-            for _ in range(3 if cached else 4):
+            for _ in range(n):
                 fext = self._fast.fext_at(qs, active)  # at the stage state, before its IK
                 pk.close_chain_ik(tab, pk.XS)
                 drift, r = self._double_terms(qs, vs, pk.XS, True, fext)
                 stage(tab, drift.vector, r)
         else:  # `_double_terms` without loads, inline: the stage states' chains closed
             nle, code = self._nle, self._stage_chain
-            for _ in range(3 if cached else 4):
+            for _ in range(n):
                 chain_rates(tab, pin.computeFrameJacobian(model, data, qs, sw, LWA), code)
                 pin.computeAllTerms(model, data, qs, vs)  # M, h, and data.a at qdd = 0
                 drift = pin.getFrameClassicalAcceleration(model, data, sw, LWA)

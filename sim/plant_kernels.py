@@ -16,7 +16,8 @@ was numpy and Python, so that a control period is a handful of calls:
   the KKT system [[M, J^T], [J, 0]] [qdd; -lambda] = [tau - h; -Jdot qd]
   (`kkt_solve`) or the reduced eq. (11) in qa = (q1, q2, q5) (`gamma_solve`);
   `double_solve` picks one, and may keep the tau-independent terms of a step's end
-  for the sample that follows there;
+  for the sample that follows there (`hold_solve`: the new torque held, then solved
+  from them);
 * the inelastic impact eq. (5)-(6) (`impact`);
 * the guard values and their sign changes, with the adoption of a step (`guards`).
 
@@ -56,6 +57,7 @@ __all__ = [
     "gamma_solve",
     "guard_code",
     "guards",
+    "hold_solve",
     "hold_torque",
     "impact",
     "kkt_solve",
@@ -338,6 +340,24 @@ def _solve_terms(w, M, nle, r, gam, jc, e):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
+def _cached_solve(w):  # pragma: no cover - compiled
+    """`_solve_terms` on the terms a step's end kept (C_*; `double_solve` CACHED)."""
+    h = w[C_H : C_H + NQ]
+    jc, e = w[C_JC : C_JC + 2 * NQ], w[C_J34 : C_J34 + 9]
+    _solve_terms(w, w[C_M : C_M + NQ * NQ], h, h, w[C_DRIFT : C_DRIFT + 2], jc, e)
+
+
+@numba.njit(inline="always")
+def _hold(w, tau):  # pragma: no cover - compiled
+    """Hold tau (into TAU) if it is finite (tau . tau finite); True if held."""
+    if not math.isfinite(_sumsq(tau, NQ)):
+        return False
+    for i in range(NQ):
+        w[TAU + i] = tau[i]
+    return True
+
+
+@numba.njit(inline="always")
 def _sumsq(x, n):  # pragma: no cover - compiled
     s = 0.0
     for i in range(n):
@@ -611,11 +631,17 @@ def impact(minv, jc, v, v_plus, lam):
 @jit("boolean(int64, float64[:])")
 def hold_torque(tab, tau):
     """Hold tau (5,) [N m] (into TAU) if it is finite (tau . tau finite); True if held."""
-    if not math.isfinite(_sumsq(tau, NQ)):
-        return False
+    return _hold(_open(tab)[1], tau)
+
+
+@jit("boolean(int64, float64[:])")
+def hold_solve(tab, tau):
+    """`hold_torque`, then, if held, `double_solve` CACHED: the sample's qdd and lambda
+    (ACC, LAM) at x in double support from the terms its step end kept. True if held."""
     w = _open(tab)[1]
-    for i in range(NQ):
-        w[TAU + i] = tau[i]
+    if not _hold(w, tau):
+        return False
+    _cached_solve(w)
     return True
 
 
@@ -652,9 +678,7 @@ def double_solve(tab, drift, r, flags):
     """
     t, w = _open(tab)
     if flags & CACHED:
-        h = w[C_H : C_H + NQ]
-        jc, e = w[C_JC : C_JC + 2 * NQ], w[C_J34 : C_J34 + 9]
-        _solve_terms(w, w[C_M : C_M + NQ * NQ], h, h, w[C_DRIFT : C_DRIFT + 2], jc, e)
+        _cached_solve(w)
         return
     _double_solve(t, w, drift, r)
     if flags & STORE:
@@ -693,11 +717,8 @@ def sample(tab, tau, ke, flags, row_address, time, h):
     (double support: no foot placement needed), the guards at x with these forces (G).
     Returns the status bits of F (FINITE: of the new forces)."""
     t, w = _open(tab)
-    if flags & HOLD:
-        if not math.isfinite(_sumsq(tau, NQ)):
-            return NOT_HELD
-        for i in range(NQ):
-            w[TAU + i] = tau[i]
+    if flags & HOLD and not _hold(w, tau):
+        return NOT_HELD
     fx, fz, lx, lz, finite = _forces(t, w)
     if finite or flags & KEEP == 0:
         w[F], w[F + 1], w[F + 2], w[F + 3] = fx, fz, lx, lz

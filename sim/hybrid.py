@@ -162,7 +162,8 @@ _STANCE_PULLS, _VIOLATED = 2, 4  # `forces` status bits
 _KEEP, _PREPARE, _GUARDS, _HOLD = 1, 2, 4, 8  # `sample` flags
 _NOT_HELD = 8  # `sample` status: its torque was not finite
 _WITH_FORCES = 1 << 18  # `guard_code`'s forces flag
-_STORE, _CACHED = 1, 2  # `double_solve` flags
+_STORE, _CACHED, _FRAME_DRIFT = 1, 2, 4  # `double_solve` flags
+_NO_DRIFT = np.zeros(0)  # `double_solve`'s drift with FRAME_DRIFT (unused)
 
 
 def _plant_kernels():
@@ -174,7 +175,7 @@ def _plant_kernels():
     assert (_KEEP, _PREPARE, _GUARDS, _HOLD) == (pk.KEEP, pk.PREPARE, pk.GUARDS, pk.HOLD)
     assert (_FELL, _NOT_HELD, _DIVERGED) == (pk.ARMED - 1, pk.NOT_HELD, pk.DIVERGED)
     assert _WITH_FORCES == pk.guard_code(0, 0, 0, True)
-    assert (_STORE, _CACHED) == (pk.STORE, pk.CACHED)
+    assert (_STORE, _CACHED, _FRAME_DRIFT) == (pk.STORE, pk.CACHED, pk.FRAME_DRIFT)
     return pk
 
 
@@ -775,44 +776,50 @@ class HybridSimulator:
         if fext is None and s == _XN:
             return self._end_terms(store)
         drift, r = self._double_terms(q, v, s, False, fext, s != _XN)
-        return self._double_qdd(drift, r, store and fext is None)
+        return self._double_qdd(drift.vector, r, _STORE if store and fext is None else 0)
 
     def _end_terms(self, store: bool) -> np.ndarray:
-        """`_dynamics` at XN without loads: `_double_terms` inline (the Jacobian is the
-        completion's, `_rk4`), then `_double_qdd`."""
-        model, data = self._model, self._data
-        pin.computeAllTerms(model, data, self._qn, self._vn)  # M, h, and data.a at qdd = 0
-        drift = pin.getFrameClassicalAcceleration(model, data, self._sw, LWA)
-        return self._double_qdd(drift, self._nle, store)
+        """`_dynamics` at XN without loads: computeAllTerms there (the Jacobian is the
+        completion's, `_rk4`), the drift from pinocchio's data (`FRAME_DRIFT`)."""
+        pin.computeAllTerms(self._model, self._data, self._qn, self._vn)  # M, h, data.a
+        flags = _FRAME_DRIFT | (_STORE if store else 0)
+        return self._double_qdd(_NO_DRIFT, self._nle, flags)
 
-    def _double_qdd(self, drift, r: np.ndarray, store: bool) -> np.ndarray:
-        """`double_solve` on pinocchio's terms (the drift's Motion, r), kept if `store`
-        (without loads); the qdd, a view of ACC."""
-        self._double_solve(self._tab, drift.vector, r, _STORE if store else 0)
-        self._terms_stored = store
+    def _double_qdd(self, drift: np.ndarray, r: np.ndarray, flags: int) -> np.ndarray:
+        """`double_solve` (drift, r, flags), its terms kept with `STORE` (`_terms_stored`);
+        the qdd, a view of ACC."""
+        self._double_solve(self._tab, drift, r, flags)
+        self._terms_stored = bool(flags & _STORE)
         return self._qdd_double
 
     def _double_terms(
         self, q: np.ndarray, v: np.ndarray, s: int, write: bool, fext, jacobian: bool = True
     ):
+        """`_chain_terms` and the foot drift Jdot qd: (its Motion, r or data.nle)."""
+        r = self._chain_terms(q, v, s, write, fext, jacobian)
+        return pin.getFrameClassicalAcceleration(self._model, self._data, self._sw, LWA), r
+
+    def _chain_terms(
+        self, q: np.ndarray, v: np.ndarray, s: int, write: bool, fext, jacobian: bool = True
+    ) -> np.ndarray:
         """pinocchio's terms of the closed chain at the state at offset s: the foot
         Jacobian (if `jacobian`; `close_chain_rates`: JC, J34, and v3, v4 by eq. (9) if
         `write`), M and h (data.M, data.nle: computeAllTerms without loads), with loads
-        r = rnea(q, v, 0, fext) = h - sum J^T f, and the foot drift Jdot qd. Returns
-        (the drift's Motion, r or data.nle)."""
-        model, data, sw = self._model, self._data, self._sw
+        r = rnea(q, v, 0, fext) = h - sum J^T f, and the joints' motion at qdd = 0 (for
+        the drift, `_frame_drift`). Returns r or data.nle."""
+        model, data = self._model, self._data
         if jacobian:
-            jac = pin.computeFrameJacobian(model, data, q, sw, LWA)
+            jac = pin.computeFrameJacobian(model, data, q, self._sw, LWA)
             self._chain_rates(self._tab, jac, s | write << 8)  # `chain_code`
         if fext is None:
             pin.computeAllTerms(model, data, q, v)  # M, h, and data.a at qdd = 0
-            return pin.getFrameClassicalAcceleration(model, data, sw, LWA), self._nle
+            return self._nle
         pin.crba(model, data, q)
         if self.config.double_support == "kkt":
             pin.nonLinearEffects(model, data, q, v)
         r = pin.rnea(model, data, q, v, self._zero, fext)
         pin.forwardKinematics(model, data, q, v, self._zero)
-        return pin.getFrameClassicalAcceleration(model, data, sw, LWA), r
+        return r
 
     def _record_sample(self) -> None:
         """Track violations at the sample (after `_contact_forces`, which filled its row)."""
@@ -860,15 +867,13 @@ class HybridSimulator:
             for _ in range(n):
                 fext = self._fast.fext_at(qs, active)  # at the stage state, before its IK
                 pk.close_chain_ik(tab, pk.XS)
-                drift, r = self._double_terms(qs, vs, pk.XS, True, fext)
-                stage(tab, drift.vector, r)
-        else:  # `_double_terms` without loads, inline: the stage states' chains closed
+                stage(tab, self._chain_terms(qs, vs, pk.XS, True, fext))
+        else:  # `_chain_terms` without loads, inline: the stage states' chains closed
             nle, code = self._nle, self._stage_chain
             for _ in range(n):
                 chain_rates(tab, pin.computeFrameJacobian(model, data, qs, sw, LWA), code)
                 pin.computeAllTerms(model, data, qs, vs)  # M, h, and data.a at qdd = 0
-                drift = pin.getFrameClassicalAcceleration(model, data, sw, LWA)
-                stage(tab, drift.vector, nle)
+                stage(tab, nle)
         jac = pin.computeFrameJacobian(model, data, self._qn, sw, LWA)
         return math.isfinite(chain_rates(tab, jac, self._end_chain))
 

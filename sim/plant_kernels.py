@@ -114,17 +114,21 @@ MODE_VALUE, STEP = 166, 167  # logged: `Mode` value, touchdowns so far
 # the closed chain's tau-independent terms at a step's end, for the next sample there
 # (`double_solve` STORE / CACHED): M (5 x 5), h, drift (x, z), JC, J34
 C_M, C_H, C_DRIFT, C_JC, C_J34 = 168, 193, 198, 200, 210
-SCRATCH, N_SCRATCH = 219, 64  # the solves' scratch (then 7 more: drift, residual)
+FOOT_P = 219  # the swing foot's placement in its joint (x, y, z) [m] (`_frame_drift`)
+SCRATCH, N_SCRATCH = 222, 64  # the solves' scratch (then 7 more: drift, residual)
 NW = SCRATCH + N_SCRATCH + 7
 assert F == X + 2 * NQ  # a state snapshot copies x and the forces at once
 
 # address table entries
 T_W, T_DDQ, T_COM, T_VCOM, T_ACOM, T_FOOT, T_M, T_NLE, T_EDGES, T_HEIGHTS, T_NEDGES = range(11)
-NT = 11
+# the swing foot's joint in pinocchio's Data: data.a, data.v (6, linear then angular) and
+# data.oMi's rotation (3 x 3, column-major)
+T_A, T_V, T_R = 11, 12, 13
+NT = 14
 # `sample` flags
 KEEP, PREPARE, GUARDS, HOLD = 1, 2, 4, 8
 # `double_solve` flags
-STORE, CACHED = 1, 2
+STORE, CACHED, FRAME_DRIFT = 1, 2, 4
 
 _TWO_PI = 2.0 * math.pi
 _NAN = math.nan
@@ -314,13 +318,50 @@ def _gamma(M, h, tau, e, gam, qdd, lam, s):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
-def _double_solve(t, w, drift, r):  # pragma: no cover - compiled
+def _double_solve(t, w, drift, r, frame):  # pragma: no cover - compiled
     """Double-support qdd and lambda into ACC, LAM after crba, nle (with loads, r =
-    rnea(q, v, 0, fext)) and the drift Jdot qd = drift[0], drift[2] (a Motion's vector)."""
+    rnea(q, v, 0, fext)) and the drift Jdot qd: from pinocchio's joint data if `frame`
+    (`_frame_drift`), else drift[0], drift[2] (a Motion's vector). Returns the drift."""
     gam = w[SCRATCH + N_SCRATCH : SCRATCH + N_SCRATCH + 2]
-    gam[0], gam[1] = drift[0], drift[2]
+    if frame:
+        _frame_drift(t, w, gam)
+    else:
+        gam[0], gam[1] = drift[0], drift[2]
     M, nle = f64(t[T_M], NQ * NQ), f64(t[T_NLE], NQ)
     _solve_terms(w, M, nle, r, gam, w[JC : JC + 2 * NQ], w[J34 : J34 + 9])
+    return gam
+
+
+@numba.njit(inline="always")
+def _rotate(R, x, y, z):  # pragma: no cover - compiled
+    """R (x, y, z) for R 3 x 3 column-major, each row summed left to right (as Eigen)."""
+    return (
+        (R[0] * x + R[3] * y) + R[6] * z,
+        (R[1] * x + R[4] * y) + R[7] * z,
+        (R[2] * x + R[5] * y) + R[8] * z,
+    )
+
+
+@numba.njit(inline="always")
+def _frame_drift(t, w, gam):  # pragma: no cover - compiled
+    """The swing foot's classical acceleration Jdot qd (x, z) [m/s^2] into gam, from
+    pinocchio's data of its joint (after computeAllTerms, or forwardKinematics(q, v,
+    0)): a, v and the rotation R of oMi, with the foot at p in the joint (FOOT_P):
+    R (a_lin + a_ang x p) + (R v_ang) x R (v_lin + v_ang x p), in the operations and
+    order of getFrameClassicalAcceleration(LOCAL_WORLD_ALIGNED) (so equal to it)."""
+    a, v, R = f64(t[T_A], 6), f64(t[T_V], 6), f64(t[T_R], 9)
+    px, py, pz = w[FOOT_P], w[FOOT_P + 1], w[FOOT_P + 2]
+    lx, ly, lz = _rotate(
+        R, v[0] + (v[4] * pz - v[5] * py), v[1] + (v[5] * px - v[3] * pz),
+        v[2] + (v[3] * py - v[4] * px),
+    )  # fmt: skip
+    wx, wy, wz = _rotate(R, v[3], v[4], v[5])
+    ax, _, az = _rotate(
+        R, a[0] + (a[4] * pz - a[5] * py), a[1] + (a[5] * px - a[3] * pz),
+        a[2] + (a[3] * py - a[4] * px),
+    )  # fmt: skip
+    gam[0] = ax + (wy * lz - wz * ly)
+    gam[1] = az + (wx * ly - wy * lx)
 
 
 @numba.njit(inline="always")
@@ -671,7 +712,8 @@ def close_chain_rates(tab, J, code):
 def double_solve(tab, drift, r, flags):
     """Double-support qdd, lambda into ACC, LAM (`kkt_solve` or `gamma_solve` by the KKT
     flag) from data.M, data.nle (with loads, r = rnea(q, v, 0, fext)), the held tau,
-    JC / J34 and the drift (a Motion's vector: Jdot qd = drift[0], drift[2]).
+    JC / J34 and the drift (a Motion's vector: Jdot qd = drift[0], drift[2]; with
+    `FRAME_DRIFT`, from pinocchio's data instead, drift unused: `_frame_drift`).
 
     `STORE`: also keep those terms (without loads) at C_*; `CACHED`: solve from the kept
     terms instead (drift and r unused), e.g. at a sample where a step's end had them.
@@ -680,14 +722,14 @@ def double_solve(tab, drift, r, flags):
     if flags & CACHED:
         _cached_solve(w)
         return
-    _double_solve(t, w, drift, r)
+    gam = _double_solve(t, w, drift, r, flags & FRAME_DRIFT != 0)
     if flags & STORE:
         M, nle = f64(t[T_M], NQ * NQ), f64(t[T_NLE], NQ)
         for i in range(NQ * NQ):
             w[C_M + i] = M[i]
         for i in range(NQ):
             w[C_H + i] = nle[i]
-        w[C_DRIFT], w[C_DRIFT + 1] = drift[0], drift[2]
+        w[C_DRIFT], w[C_DRIFT + 1] = gam[0], gam[1]
         for i in range(2 * NQ):
             w[C_JC + i] = w[JC + i]
         for i in range(9):
@@ -779,15 +821,16 @@ def rk4_finish(tab, code):
     return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3)
 
 
-@jit("float64(int64, float64[::1], float64[::1])")
-def rk4_stage_double(tab, drift, r):
-    """Double support: `double_solve` at XS, k_i = (v, ACC), then the next stage state (its
-    chain closed if the IK flag is set), or XN after the last (its chain closed)."""
+@jit("float64(int64, float64[::1])")
+def rk4_stage_double(tab, r):
+    """Double support: `double_solve` at XS (`FRAME_DRIFT`: after computeAllTerms, or with
+    loads forwardKinematics(q, v, 0), there), k_i = (v, ACC), then the next stage state
+    (its chain closed if the IK flag is set), or XN after the last (its chain closed)."""
     t, w = _open(tab)
     i = int(w[STAGE])
     if not 0 <= i <= 3:  # no step begun (`rk4_begin`)
         return _NAN
-    _double_solve(t, w, drift, r)
+    _double_solve(t, w, r, r, True)
     _stage_slope(w, i, w[ACC : ACC + NQ])
     return _next_stage(w, i, w[H], w[IK] != 0.0 or i == 3)
 
@@ -842,16 +885,21 @@ class Workspace:
         w[MASS], w[GRAV], w[MG] = biped.mass, biped.g, biped.mass * biped.g
         w[SHANK], w[THIGH] = p.shank_length, p.thigh_length
         sw = biped.frame_ids["swing_foot"]
+        foot = biped.model.frames[sw]
+        w[FOOT_P : FOOT_P + 3] = foot.placement.translation
         self.ddq, self.nle = data.ddq, data.nle
         # views of pinocchio's memory, valid for the Data's lifetime (kept referenced)
+        j = foot.parentJoint
         self._data_views = (
             data.ddq, data.com[0], data.vcom[0], data.acom[0], data.oMf[sw].translation,
             data.M, data.nle,
         )  # fmt: skip
+        self._joint_views = (data.a[j].vector, data.v[j].vector, data.oMi[j].rotation)
         self._terrain = (np.zeros(1), np.zeros(1))
         self.tab = np.zeros(NT, dtype=np.int64)
         self.tab[T_W] = addresses(w)[0]
         self.tab[T_DDQ : T_NLE + 1] = addresses(*self._data_views)
+        self.tab[T_A : T_R + 1] = addresses(*self._joint_views)
         self.tab_address = int(addresses(self.tab)[0])
         self.set_terrain((), (0.0,))
 

@@ -470,3 +470,28 @@ def test_a_step_end_s_closed_chain_terms_serve_the_next_sample():
     pk.double_solve(tab, drift.vector, r, 0)
     np.testing.assert_array_equal(cached, w[pk.ACC : pk.LAM + 2])
     assert not np.array_equal(cached, fresh)
+
+
+def test_the_frame_drift_equals_pinocchio_s_classical_acceleration():
+    """`double_solve`'s FRAME_DRIFT (the swing foot's Jdot qd from pinocchio's joint data,
+    what `rk4_stage_double` uses) equals getFrameClassicalAcceleration exactly, after
+    computeAllTerms and after forwardKinematics(q, v, 0) (the loaded path), and so
+    does the solve."""
+    sim = workspace_sim(Mode.DOUBLE)
+    m, d, w, tab = sim._model, sim._data, sim._w, sim._tab
+    sim._tau[:] = BIPED.gravity_torque(sim._q)
+    rng = np.random.default_rng(11)
+    for k in range(200):
+        q, v = rng.uniform(-3.0, 3.0, 5), rng.normal(scale=3.0, size=5)
+        if k % 2:
+            pin.computeAllTerms(m, d, q, v)
+        else:
+            pin.crba(m, d, q)
+            pin.nonLinearEffects(m, d, q, v)
+            pin.forwardKinematics(m, d, q, v, np.zeros(5))
+        drift = pin.getFrameClassicalAcceleration(m, d, SW, LWA)
+        pk.double_solve(tab, drift.vector, sim._nle, 0)
+        ref = w[pk.ACC : pk.LAM + 2].copy()
+        pk.double_solve(tab, np.zeros(0), sim._nle, pk.FRAME_DRIFT | pk.STORE)
+        np.testing.assert_array_equal(w[pk.C_DRIFT : pk.C_DRIFT + 2], drift.linear[[0, 2]])
+        np.testing.assert_array_equal(w[pk.ACC : pk.LAM + 2], ref)

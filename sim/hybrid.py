@@ -59,9 +59,13 @@ leaving the friction cone (|f_x| > mu f_z) is recorded as an episode event (star
 end, peak); it ends the run only with `strict_unilateral` / `strict_friction`, since
 the paper's model holds the feet bilaterally.
 
-Cost. Each period is a few pinocchio calls (ABA or CRBA, nle and the foot's Jacobian
-and drift per RK4 stage, the CoM, the guards' kinematics) with the algebra between
-them compiled (`wbc.sim.plant_kernels`, on one workspace that holds the state).
+Cost. Each period is a few pinocchio calls (per RK4 stage ABA, or computeAllTerms and
+the foot's Jacobian; the CoM at the sample, the guards' kinematics) with the algebra
+between them compiled (`wbc.sim.plant_kernels`, on one workspace that holds the state;
+the foot's drift, the kinetic energy and the guards' CoM are derived there from
+pinocchio's joint data, equal to its own functions). The common periods take a fast
+path each (`_plain_period` in single support, `_plain_double_period` in double
+support): the general path's operations in that case, in one method.
 
 Re-exported here: the plant's types (`wbc.sim.hybrid_types`), its log
 (`wbc.sim.sim_log`) and the controller interface (`wbc.sim.interface`).
@@ -120,7 +124,6 @@ __all__ = [
     "Terrain",
 ]
 
-_POSITION = pin.KinematicLevel.POSITION
 _WORLD = pin.Convention.WORLD  # ABA without loads: the cheaper of pinocchio's two conventions
 _frombuffer = np.frombuffer  # of bytes: a read-only array
 _F64 = np.dtype(np.float64)
@@ -161,7 +164,7 @@ _DIVERGED = 1 << (len(_GUARD_NAMES) + 1)  # `rk4_finish`: the step's end is not 
 _STANCE_PULLS, _VIOLATED = 2, 4  # `forces` status bits
 _KEEP, _PREPARE, _GUARDS, _HOLD = 1, 2, 4, 8  # `sample` flags
 _NOT_HELD = 8  # `sample` status: its torque was not finite
-_WITH_FORCES = 1 << 18  # `guard_code`'s forces flag
+_WITH_FORCES, _COM = 1 << 18, 1 << 19  # `guard_code`'s forces and CoM flags
 _STORE, _CACHED, _FRAME_DRIFT = 1, 2, 4  # `double_solve` flags
 _NO_DRIFT = np.zeros(0)  # `double_solve`'s drift with FRAME_DRIFT (unused)
 
@@ -174,7 +177,7 @@ def _plant_kernels():
     assert (_XN, _STANCE_PULLS, _VIOLATED) == (pk.XN, pk.STANCE_PULLS, pk.VIOLATED)
     assert (_KEEP, _PREPARE, _GUARDS, _HOLD) == (pk.KEEP, pk.PREPARE, pk.GUARDS, pk.HOLD)
     assert (_FELL, _NOT_HELD, _DIVERGED) == (pk.ARMED - 1, pk.NOT_HELD, pk.DIVERGED)
-    assert _WITH_FORCES == pk.guard_code(0, 0, 0, True)
+    assert (_WITH_FORCES, _COM) == (pk.guard_code(0, 0, 0, True), pk.guard_code(0, 0, 0, com=True))
     assert (_STORE, _CACHED, _FRAME_DRIFT) == (pk.STORE, pk.CACHED, pk.FRAME_DRIFT)
     return pk
 
@@ -344,7 +347,7 @@ class HybridSimulator:
         self._ws.set_config(c)
         self._ws.set_terrain(self.terrain.edges, self.terrain.heights)
         self._strict = c.strict_unilateral or c.strict_friction
-        self._terminal, self._mu = c.terminal_guards, c.mu
+        self._mu = c.mu
         self._set_x(np.concatenate([q, v]))
         stance.setflags(write=False)
         self._set_stance(stance)
@@ -439,11 +442,9 @@ class HybridSimulator:
         # the sample (`_contact_forces`), with the first RK4 stage
         pin.aba(model, data, q, v, u, _WORLD)
         pin.centerOfMass(model, data, q, v, self._ddq, False)
-        row = self._row_address
-        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # the row's only
-        t = self._t
+        row, t = self._row_address, self._t
         h = (t + self._h) - t  # the step `_integrate` takes
-        status = sample(tab, u, ke, _PREPARE | _HOLD, row, t, h)
+        status = sample(tab, u, _PREPARE | _HOLD, row, t, h)
         if status & _NOT_HELD:
             self._end(Outcome.DIVERGED, source="controller", tau=u.tolist())
             return
@@ -462,9 +463,7 @@ class HybridSimulator:
         pin.aba(model, data, qs, vs, tau, _WORLD)
         # XN and its guards (`_guards`), the step adopted if none fell through 0
         pin.framesForwardKinematics(model, data, qn)
-        if self._terminal:
-            pin.centerOfMass(model, data, _POSITION, False)
-        bits = finish(tab, self._step_end)
+        bits = finish(tab, self._step_end | _COM)
         if bits & _DIVERGED:
             self._end(Outcome.DIVERGED, source="integrator")
             return
@@ -496,11 +495,9 @@ class HybridSimulator:
             return
         # the sample (`_contact_forces`), with the first RK4 stage and the guards at x
         pin.centerOfMass(model, data, q, v, acc, False)
-        row = self._row_address
-        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # the row's only
-        t = self._t
+        row, t = self._row_address, self._t
         h = (t + self._h) - t  # the step `_integrate` takes
-        status = self._sample(tab, u, ke, _PREPARE | _GUARDS, row, t, h)
+        status = self._sample(tab, u, _PREPARE | _GUARDS, row, t, h)
         self._fstatus, self._cached, self._prepared, self._g_valid = status, True, None, True
         if status & _STANCE_PULLS:  # `_settle`'s take-off, then the period as `step`'s
             self._forced_takeoff()
@@ -742,12 +739,10 @@ class HybridSimulator:
         else:
             qdd = self._dynamics(q, v, self._pk.X, False)
         pin.centerOfMass(model, data, q, v, qdd, False)
-        row = self._row_address
-        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # from data.v; the row's
         t = self._t
         h = (t + self._h) - t  # the first step `_integrate` takes from here
         flags = (_KEEP if keep else _PREPARE) | (_GUARDS if guards else 0)
-        status = self._sample(self._tab, self._tau, ke, flags, row, t, h)
+        status = self._sample(self._tab, self._tau, flags, self._row_address, t, h)
         self._fstatus, self._cached, self._prepared = status, True, None if keep else h
         return status
 
@@ -899,14 +894,13 @@ class HybridSimulator:
             code |= _WITH_FORCES
             if single:
                 pin.updateFramePlacement(model, data, self._sw)
-        else:
+        else:  # the kinematics, the CoM from them in the kernel
             q = self._states[s][0]
             if single:  # the swing foot's placement too
                 pin.framesForwardKinematics(model, data, q)
             else:
                 pin.forwardKinematics(model, data, q)
-            if self._terminal:
-                pin.centerOfMass(model, data, _POSITION, False)
+            code |= _COM
         return self._guards_k(self._tab, code)
 
     def _integrate(self, h: float) -> None:

@@ -23,12 +23,16 @@ was numpy and Python, so that a control period is a handful of calls:
 
 Memory. The plant's numbers live in one float64 workspace (`Workspace.w`, layout: the
 offsets below) and in pinocchio's Data (data.ddq, data.M, data.nle, data.com[0],
-data.vcom[0], data.acom[0], the swing foot's data.oMf translation), which the kernels
-read in place through one int64 address table (`wbc.kernels.memory`; the arrays are
-fetched once: each stays valid for the Data's lifetime). The workspace kernels take
-the table's address, an int: few scalar arguments are the cheapest to pass. States
-(q, v) are 10-vectors at X (the current state), XS (an RK4 stage) and XN (the end of
-a step); the kernels allocate nothing (scratch space is in the workspace).
+data.vcom[0], data.acom[0], the swing foot's data.oMf translation, the joints'
+data.liMi and data.v, and data.a and data.oMi's rotation of the swing foot's joint),
+which the kernels read in place through one int64 address table (`wbc.kernels.memory`;
+the arrays are fetched once: each stays valid for the Data's lifetime). From that data
+they also derive what a pinocchio call would return (`_frame_drift`, `_kinetic_energy`,
+`_com_position`: its operations in its order, tested equal), one call fewer each. The
+workspace kernels take the table's address, an int: few scalar arguments are the
+cheapest to pass. States (q, v) are 10-vectors at X (the current state), XS (an RK4
+stage) and XN (the end of a step); the kernels allocate nothing (scratch space is in
+the workspace).
 
 The array kernels (`leg_ik`, `leg_reach`, `chain`, `kkt_solve`, `gamma_solve`,
 `impact`) also serve `wbc.sim.biped.BipedKernels`; tests/test_plant_kernels.py checks
@@ -115,8 +119,12 @@ MODE_VALUE, STEP = 166, 167  # logged: `Mode` value, touchdowns so far
 # (`double_solve` STORE / CACHED): M (5 x 5), h, drift (x, z), JC, J34
 C_M, C_H, C_DRIFT, C_JC, C_J34 = 168, 193, 198, 200, 210
 FOOT_P = 219  # the swing foot's placement in its joint (x, y, z) [m] (`_frame_drift`)
-SCRATCH, N_SCRATCH = 222, 64  # the solves' scratch (then 7 more: drift, residual)
-NW = SCRATCH + N_SCRATCH + 7
+# the bodies of joints 1..NQ, NB each: mass, lever (3), rotational inertia about the CoM
+# (xx, xy, yy, xz, yz, zz, as pinocchio's Symmetric3), armature (`_kinetic_energy`)
+BODY, NB = 222, 11
+COM_S = BODY + NQ * NB  # `_com_position`'s subtree masses and sums (NQ + 1, 3 (NQ + 1))
+SCRATCH, N_SCRATCH = COM_S + 4 * (NQ + 1), 64  # the solves' scratch (then 7 more:
+NW = SCRATCH + N_SCRATCH + 7  # drift, residual)
 assert F == X + 2 * NQ  # a state snapshot copies x and the forces at once
 
 # address table entries
@@ -124,7 +132,10 @@ T_W, T_DDQ, T_COM, T_VCOM, T_ACOM, T_FOOT, T_M, T_NLE, T_EDGES, T_HEIGHTS, T_NED
 # the swing foot's joint in pinocchio's Data: data.a, data.v (6, linear then angular) and
 # data.oMi's rotation (3 x 3, column-major)
 T_A, T_V, T_R = 11, 12, 13
-NT = 14
+# the joints 1..NQ: data.liMi's rotations (column-major) and translations, data.v, and
+# the joints' parents (integers)
+T_LR, T_LT, T_VJ, T_PARENT = 14, 14 + NQ, 14 + 2 * NQ, 14 + 3 * NQ
+NT = 14 + 4 * NQ
 # `sample` flags
 KEEP, PREPARE, GUARDS, HOLD = 1, 2, 4, 8
 # `double_solve` flags
@@ -365,6 +376,54 @@ def _frame_drift(t, w, gam):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
+def _kinetic_energy(t, w, s):  # pragma: no cover - compiled
+    """pinocchio's computeKineticEnergy after its forward kinematics (to the velocities)
+    at the state at offset s: 1/2 sum_i (v_i . I_i v_i + armature_i qd_i^2) [J], from
+    data.v and the bodies (BODY), in its operations and order (so equal to it)."""
+    e = 0.0
+    for j in range(NQ):
+        b = BODY + NB * j
+        m, cx, cy, cz = w[b], w[b + 1], w[b + 2], w[b + 3]
+        v = f64(t[T_VJ + j], 6)
+        lx, ly, lz, ax, ay, az = v[0], v[1], v[2], v[3], v[4], v[5]
+        kx, ky, kz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax  # c x w
+        res = m * (((lx * lx + ly * ly) + lz * lz) - 2.0 * ((lx * kx + ly * ky) + lz * kz))
+        nm = -m  # -m c x (c x w)
+        ux, uy, uz = nm * (cy * kz - cz * ky), nm * (cz * kx - cx * kz), nm * (cx * ky - cy * kx)
+        res += (ax * ux + ay * uy) + az * uz
+        res += (
+            w[b + 4] * (ax * ax) + w[b + 6] * (ay * ay) + w[b + 9] * (az * az)
+            + 2.0 * (w[b + 5] * (ax * ay) + w[b + 7] * (ax * az) + w[b + 8] * (ay * az))
+        )  # fmt: skip
+        e += res
+        qd = w[s + NQ + j]
+        e += w[b + 10] * (qd * qd)
+    return e * 0.5
+
+
+@numba.njit(inline="always")
+def _com_position(t, w):  # pragma: no cover - compiled
+    """pinocchio's centerOfMass(POSITION) after its forward kinematics (data.liMi): the
+    subtrees' masses and sums m c, accumulated from the leaves to the root, over the
+    total mass; its operations and order (so equal to data.com[0] then). Returns z."""
+    mass, c = w[COM_S : COM_S + NQ + 1], w[COM_S + NQ + 1 : COM_S + 4 * (NQ + 1)]
+    mass[0] = c[0] = c[1] = c[2] = 0.0
+    for j in range(NQ):
+        b, m = BODY + NB * j, w[BODY + NB * j]
+        mass[j + 1] = m
+        c[3 * j + 3], c[3 * j + 4], c[3 * j + 5] = m * w[b + 1], m * w[b + 2], m * w[b + 3]
+    for i in range(NQ, 0, -1):
+        p, mi = t[T_PARENT + i - 1], mass[i]
+        R, tr = f64(t[T_LR + i - 1], 9), f64(t[T_LT + i - 1], 3)
+        rx, ry, rz = _rotate(R, c[3 * i], c[3 * i + 1], c[3 * i + 2])
+        mass[p] += mi
+        c[3 * p] += rx + mi * tr[0]
+        c[3 * p + 1] += ry + mi * tr[1]
+        c[3 * p + 2] += rz + mi * tr[2]
+    return c[2] / mass[0]
+
+
+@numba.njit(inline="always")
 def _solve_terms(w, M, nle, r, gam, jc, e):  # pragma: no cover - compiled
     """`kkt_solve` or `gamma_solve` (the KKT flag) on the given terms, into ACC, LAM."""
     tau = w[TAU : TAU + NQ]
@@ -458,9 +517,10 @@ def _terrain(t, x):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
-def _guard_values(t, w, s, fo, out):  # pragma: no cover - compiled
-    """Guard values at the state at offset s (pinocchio's FK, swing-foot placement and
-    CoM already at it), forces at offset fo (`wbc.sim.hybrid.HybridSimulator._guards`)."""
+def _guard_values(t, w, s, fo, out, com):  # pragma: no cover - compiled
+    """Guard values at the state at offset s (pinocchio's FK and swing-foot placement
+    already at it, and its CoM, else computed if `com`: `_com_position`), forces at offset
+    fo (`wbc.sim.hybrid.HybridSimulator._guards`)."""
     for i in range(NG):
         out[i] = 1.0
     double, armed, terminal = w[DOUBLE] != 0.0, w[ARMED_FLAG] != 0.0, w[TERMINAL] != 0.0
@@ -477,7 +537,7 @@ def _guard_values(t, w, s, fo, out):  # pragma: no cover - compiled
         elif terminal:
             out[G_BELOW] = height + w[GROUND_TOL]
     if terminal:
-        out[G_FALL] = f64(t[T_COM], 3)[2] - w[FALL_HEIGHT]
+        out[G_FALL] = (_com_position(t, w) if com else f64(t[T_COM], 3)[2]) - w[FALL_HEIGHT]
         out[G_KNEE_STANCE] = q[1]
         if double:  # the front leg stretched: cos(q4) reaches 1
             c = _reach(q, w[FRONT], w[FRONT + 1], w[SHANK], w[THIGH])[0]
@@ -498,10 +558,10 @@ def _guard_values(t, w, s, fo, out):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
-def _guards(t, w, s, fo, commit):  # pragma: no cover - compiled
+def _guards(t, w, s, fo, commit, com):  # pragma: no cover - compiled
     """`guards`."""
     gn = w[GN : GN + NG]
-    _guard_values(t, w, s, fo, gn)
+    _guard_values(t, w, s, fo, gn, com)
     mask = 0
     for i in range(NG):
         if w[G + i] > 0.0 and 0.0 >= gn[i]:
@@ -515,7 +575,7 @@ def _guards(t, w, s, fo, commit):  # pragma: no cover - compiled
         if commit == 1 and w[DOUBLE] == 0.0 and w[ARMED_FLAG] == 0.0:
             if w[HEIGHT] > w[CLEARANCE]:
                 w[ARMED_FLAG] = 1.0
-                _guard_values(t, w, X, fo, w[G : G + NG])
+                _guard_values(t, w, X, fo, w[G : G + NG], com)
                 mask |= ARMED
     return mask
 
@@ -747,12 +807,13 @@ def forces(tab):
     return _status(w, FG, finite)
 
 
-@jit("int64(int64, float64[:], float64, int64, int64, float64, float64)")
-def sample(tab, tau, ke, flags, row_address, time, h):
+@jit("int64(int64, float64[:], int64, int64, float64, float64)")
+def sample(tab, tau, flags, row_address, time, h):
     """A control sample at x, after pinocchio's centerOfMass(q, v, qdd) there: the ground
     forces into F (`forces`; the last ones kept if `KEEP` and the new ones are not
-    finite), its qdd (QDD0), CoM and its velocity (COM), kinetic energy `ke` [J] (KE);
-    the log row at `row_address` (if not 0; `row`) at `time` [s]. With `HOLD`, first
+    finite), its qdd (QDD0), CoM and its velocity (COM); with the log row at
+    `row_address` (if not 0; `row`) at `time` [s], the kinetic energy [J] there (KE,
+    `_kinetic_energy`; else 0). With `HOLD`, first
     hold tau (5,) [N m] as `hold_torque` does; if it is not finite, return `NOT_HELD` and
     do nothing else (else tau is unused). With `PREPARE`, the
     first RK4 stage of a step of h [s] from there (`rk4_begin`, cached); with `GUARDS`
@@ -769,13 +830,13 @@ def sample(tab, tau, ke, flags, row_address, time, h):
     for i in range(NQ):
         w[QDD0 + i] = qdd[i]
     w[COM], w[COM + 1], w[COM + 2], w[COM + 3] = com[0], com[2], vcom[0], vcom[2]
-    w[KE] = ke
+    w[KE] = _kinetic_energy(t, w, X) if row_address != 0 else 0.0
     if row_address != 0:
         _row(w, row_address, time)
     if flags & PREPARE:
         _begin(w, h, True)
     if flags & GUARDS:
-        _guards(t, w, X, F, 2)
+        _guards(t, w, X, F, 2, False)
     return _status(w, F, finite)
 
 
@@ -818,7 +879,7 @@ def rk4_finish(tab, code):
     _stage_slope(w, 3, f64(t[T_DDQ], NQ))
     if not math.isfinite(_next_stage(w, 3, w[H], False)):
         return DIVERGED
-    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3)
+    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3, code >> 19 & 1 != 0)
 
 
 @jit("float64(int64, float64[::1])")
@@ -835,17 +896,19 @@ def rk4_stage_double(tab, r):
     return _next_stage(w, i, w[H], w[IK] != 0.0 or i == 3)
 
 
-def guard_code(s: int, fo: int, commit: int, forces: bool = False) -> int:
-    """`guards`'s code: the state's offset s, the forces' offset fo, the commit mode, and
-    whether to compute the forces at s first (into FG, as `forces` does)."""
-    return s | fo << 8 | commit << 16 | int(forces) << 18
+def guard_code(s: int, fo: int, commit: int, forces: bool = False, com: bool = False) -> int:
+    """`guards`'s code: the state's offset s, the forces' offset fo, the commit mode,
+    whether to compute the forces at s first (into FG, as `forces` does), and whether to
+    compute the CoM from the kinematics at s (`_com_position`; else pinocchio's)."""
+    return s | fo << 8 | commit << 16 | int(forces) << 18 | int(com) << 19
 
 
 @jit("int64(int64, int64)")
 def guards(tab, code):
     """Guard values into GN at the state at offset s, forces at offset fo (`guard_code`;
-    with its forces flag, the forces at s are computed first, into FG), and the bit mask
-    of guards that fell from > 0 (G) to <= 0 (GN).
+    with its forces flag, the forces at s are computed first, into FG; with its CoM flag,
+    the CoM from pinocchio's kinematics at s, else its centerOfMass there), and the bit
+    mask of guards that fell from > 0 (G) to <= 0 (GN).
 
     commit = 1 (the end of a step): with no such guard, adopt the step: X = XN, G = GN,
     and arm the touchdown once the swing foot is above the clearance (G recomputed,
@@ -855,7 +918,7 @@ def guards(tab, code):
     if code >> 18 & 1:
         fx, fz, lx, lz, _ = _forces(t, w)
         w[FG], w[FG + 1], w[FG + 2], w[FG + 3] = fx, fz, lx, lz
-    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3)
+    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3, code >> 19 & 1 != 0)
 
 
 # ---------------------------------------------------------------- the workspace
@@ -885,8 +948,15 @@ class Workspace:
         w[MASS], w[GRAV], w[MG] = biped.mass, biped.g, biped.mass * biped.g
         w[SHANK], w[THIGH] = p.shank_length, p.thigh_length
         sw = biped.frame_ids["swing_foot"]
-        foot = biped.model.frames[sw]
+        model = biped.model
+        foot = model.frames[sw]
         w[FOOT_P : FOOT_P + 3] = foot.placement.translation
+        for j in range(NQ):  # the bodies of joints 1..NQ (`_kinetic_energy`)
+            body, b = model.inertias[j + 1], BODY + NB * j
+            S = body.inertia
+            w[b], w[b + 1 : b + 4] = body.mass, body.lever
+            w[b + 4 : b + 10] = S[0, 0], S[0, 1], S[1, 1], S[0, 2], S[1, 2], S[2, 2]
+            w[b + 10] = model.armature[j]
         self.ddq, self.nle = data.ddq, data.nle
         # views of pinocchio's memory, valid for the Data's lifetime (kept referenced)
         j = foot.parentJoint
@@ -895,11 +965,18 @@ class Workspace:
             data.M, data.nle,
         )  # fmt: skip
         self._joint_views = (data.a[j].vector, data.v[j].vector, data.oMi[j].rotation)
+        joints = range(1, NQ + 1)
+        self._tree_views = (
+            *(data.liMi[i].rotation for i in joints), *(data.liMi[i].translation for i in joints),
+            *(data.v[i].vector for i in joints),
+        )  # fmt: skip
         self._terrain = (np.zeros(1), np.zeros(1))
         self.tab = np.zeros(NT, dtype=np.int64)
         self.tab[T_W] = addresses(w)[0]
         self.tab[T_DDQ : T_NLE + 1] = addresses(*self._data_views)
         self.tab[T_A : T_R + 1] = addresses(*self._joint_views)
+        self.tab[T_LR:T_PARENT] = addresses(*self._tree_views)
+        self.tab[T_PARENT : T_PARENT + NQ] = [model.parents[i] for i in joints]
         self.tab_address = int(addresses(self.tab)[0])
         self.set_terrain((), (0.0,))
 

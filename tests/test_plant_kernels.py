@@ -495,3 +495,26 @@ def test_the_frame_drift_equals_pinocchio_s_classical_acceleration():
         pk.double_solve(tab, np.zeros(0), sim._nle, pk.FRAME_DRIFT | pk.STORE)
         np.testing.assert_array_equal(w[pk.C_DRIFT : pk.C_DRIFT + 2], drift.linear[[0, 2]])
         np.testing.assert_array_equal(w[pk.ACC : pk.LAM + 2], ref)
+
+
+def test_the_kinetic_energy_and_the_guards_com_equal_pinocchio_s():
+    """The sample's kinetic energy (`_kinetic_energy`, from data.v) and the fall guard's
+    CoM from the kinematics (`guard_code`'s CoM flag, `_com_position`, from data.liMi)
+    equal computeKineticEnergy and centerOfMass(POSITION) exactly, on random states."""
+    sim = workspace_sim()
+    m, d, w, tab = sim._model, sim._data, sim._w, sim._tab
+    rng = np.random.default_rng(12)
+    log = SimLog()
+    probe, probe_com = pk.guard_code(pk.X, pk.F, 0), pk.guard_code(pk.X, pk.F, 0, com=True)
+    for _ in range(200):
+        sim._q[:], sim._v[:] = rng.uniform(-3.0, 3.0, 5), rng.normal(scale=3.0, size=5)
+        pin.centerOfMass(m, d, sim._q, sim._v, rng.normal(size=5), False)
+        pk.sample(tab, sim._tau, 0, log.row_address(), 0.0, 1e-4)
+        assert w[pk.KE] == pin.computeKineticEnergy(m, d)
+        pin.framesForwardKinematics(m, d, sim._q)
+        pin.centerOfMass(m, d, pin.KinematicLevel.POSITION, False)
+        pk.guards(tab, probe)
+        ref = sim._ws.guard_values()
+        d.com[0][:] = np.nan  # not read with the CoM flag
+        pk.guards(tab, probe_com)
+        assert sim._ws.guard_values() == ref

@@ -243,7 +243,7 @@ class HybridSimulator:
         self._row_address = 0  # the log row reserved for the current sample (0: none)
         self._hold_torque, self._hold_solve, self._sample = pk.hold_torque, pk.hold_solve, pk.sample
         self._rk4_begin, self._rk4_stage = pk.rk4_begin, pk.rk4_stage
-        self._rk4_stage_double, self._double_solve = pk.rk4_stage_double, pk.double_solve
+        self._double_solve = pk.double_solve
         self._guards_k, self._chain_rates = pk.guards, pk.close_chain_rates
         self._stage_chain = pk.chain_code(pk.XS, True)  # close a stage state's chain
         self._end_chain = pk.chain_code(pk.XN, True)
@@ -259,6 +259,10 @@ class HybridSimulator:
         )  # fmt: skip
         self._double_refs = (
             self._model, self._data, ws.q, ws.v, ws.qn, ws.vn, ws.qdd_double, self._tab,
+        )  # fmt: skip
+        self._stage_refs = (
+            self._model, self._data, ws.qs, ws.vs, ws.qn, self.biped.frame_ids["swing_foot"],
+            self._tab, ws.nle, pk.rk4_stage_double, pk.close_chain_rates,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ public API
@@ -855,21 +859,21 @@ class HybridSimulator:
         """The last n stages of an RK4 step in double support (`rk4_stage_double`), each
         stage state's chain closed first, then XN's rates (eq. (9)); False if XN is not
         finite."""
-        tab, qs, vs, active = self._tab, self._qs, self._vs, self._loads.active
-        pk, model, data, sw = self._pk, self._model, self._data, self._sw
-        stage, chain_rates = self._rk4_stage_double, self._chain_rates
+        model, data, qs, vs, qn, sw, tab, nle, stage, chain_rates = self._stage_refs
+        active = self._loads.active
         if active:
+            pk = self._pk
             for _ in range(n):
                 fext = self._fast.fext_at(qs, active)  # at the stage state, before its IK
                 pk.close_chain_ik(tab, pk.XS)
                 stage(tab, self._chain_terms(qs, vs, pk.XS, True, fext))
         else:  # `_chain_terms` without loads, inline: the stage states' chains closed
-            nle, code = self._nle, self._stage_chain
+            code = self._stage_chain
             for _ in range(n):
                 chain_rates(tab, pin.computeFrameJacobian(model, data, qs, sw, LWA), code)
                 pin.computeAllTerms(model, data, qs, vs)  # M, h, and data.a at qdd = 0
                 stage(tab, nle)
-        jac = pin.computeFrameJacobian(model, data, self._qn, sw, LWA)
+        jac = pin.computeFrameJacobian(model, data, qn, sw, LWA)
         return math.isfinite(chain_rates(tab, jac, self._end_chain))
 
     def _swing_height(self, q: np.ndarray) -> float:

@@ -59,9 +59,13 @@ leaving the friction cone (|f_x| > mu f_z) is recorded as an episode event (star
 end, peak); it ends the run only with `strict_unilateral` / `strict_friction`, since
 the paper's model holds the feet bilaterally.
 
-Cost. Each period is a few pinocchio calls (ABA or CRBA, nle and the foot's Jacobian
-and drift per RK4 stage, the CoM, the guards' kinematics) with the algebra between
-them compiled (`wbc.sim.plant_kernels`, on one workspace that holds the state).
+Cost. Each period is a few pinocchio calls (per RK4 stage ABA, or computeAllTerms and
+the foot's Jacobian; the CoM at the sample, the guards' kinematics) with the algebra
+between them compiled (`wbc.sim.plant_kernels`, on one workspace that holds the state;
+the foot's drift, the kinetic energy and the guards' CoM are derived there from
+pinocchio's joint data, equal to its own functions). The common periods take a fast
+path each (`_plain_period` in single support, `_plain_double_period` in double
+support): the general path's operations in that case, in one method.
 
 Re-exported here: the plant's types (`wbc.sim.hybrid_types`), its log
 (`wbc.sim.sim_log`) and the controller interface (`wbc.sim.interface`).
@@ -120,7 +124,6 @@ __all__ = [
     "Terrain",
 ]
 
-_POSITION = pin.KinematicLevel.POSITION
 _WORLD = pin.Convention.WORLD  # ABA without loads: the cheaper of pinocchio's two conventions
 _frombuffer = np.frombuffer  # of bytes: a read-only array
 _F64 = np.dtype(np.float64)
@@ -161,8 +164,9 @@ _DIVERGED = 1 << (len(_GUARD_NAMES) + 1)  # `rk4_finish`: the step's end is not 
 _STANCE_PULLS, _VIOLATED = 2, 4  # `forces` status bits
 _KEEP, _PREPARE, _GUARDS, _HOLD = 1, 2, 4, 8  # `sample` flags
 _NOT_HELD = 8  # `sample` status: its torque was not finite
-_WITH_FORCES = 1 << 18  # `guard_code`'s forces flag
-_STORE, _CACHED = 1, 2  # `double_solve` flags
+_WITH_FORCES, _COM = 1 << 18, 1 << 19  # `guard_code`'s forces and CoM flags
+_STORE, _CACHED, _FRAME_DRIFT = 1, 2, 4  # `double_solve` flags
+_NO_DRIFT = np.zeros(0)  # `double_solve`'s drift with FRAME_DRIFT (unused)
 
 
 def _plant_kernels():
@@ -173,8 +177,8 @@ def _plant_kernels():
     assert (_XN, _STANCE_PULLS, _VIOLATED) == (pk.XN, pk.STANCE_PULLS, pk.VIOLATED)
     assert (_KEEP, _PREPARE, _GUARDS, _HOLD) == (pk.KEEP, pk.PREPARE, pk.GUARDS, pk.HOLD)
     assert (_FELL, _NOT_HELD, _DIVERGED) == (pk.ARMED - 1, pk.NOT_HELD, pk.DIVERGED)
-    assert _WITH_FORCES == pk.guard_code(0, 0, 0, True)
-    assert (_STORE, _CACHED) == (pk.STORE, pk.CACHED)
+    assert (_WITH_FORCES, _COM) == (pk.guard_code(0, 0, 0, True), pk.guard_code(0, 0, 0, com=True))
+    assert (_STORE, _CACHED, _FRAME_DRIFT) == (pk.STORE, pk.CACHED, pk.FRAME_DRIFT)
     return pk
 
 
@@ -237,13 +241,14 @@ class HybridSimulator:
         self._cached = self._terms_x = self._terms_stored = False
         self._prepared: float | None = None  # the step of h [s] the sample has begun
         self._row_address = 0  # the log row reserved for the current sample (0: none)
-        self._hold_torque, self._sample = pk.hold_torque, pk.sample
+        self._hold_torque, self._hold_solve, self._sample = pk.hold_torque, pk.hold_solve, pk.sample
         self._rk4_begin, self._rk4_stage = pk.rk4_begin, pk.rk4_stage
-        self._rk4_stage_double, self._double_solve = pk.rk4_stage_double, pk.double_solve
+        self._double_solve = pk.double_solve
         self._guards_k, self._chain_rates = pk.guards, pk.close_chain_rates
         self._stage_chain = pk.chain_code(pk.XS, True)  # close a stage state's chain
         self._end_chain = pk.chain_code(pk.XN, True)
         self._step_end = pk.guard_code(pk.XN, pk.FG, 1)  # guards of a step, adopted if none fell
+        self._step_end_forces = pk.guard_code(pk.XN, pk.FG, 1, True)  # ... with its forces
         self._at_sample = pk.guard_code(pk.X, pk.F, 2)  # new guards at a sample's forces
         self._at_x = pk.guard_code(pk.X, pk.FG, 2)  # new guards at x
         self._probe_x = pk.guard_code(pk.X, pk.FG, 0)  # values at x only
@@ -251,6 +256,13 @@ class HybridSimulator:
         self._plain_refs = (
             self._model, self._data, ws.q, ws.v, ws.tau, self._tab, ws.qs, ws.vs, ws.qn,
             pk.sample, pk.rk4_stage, pk.rk4_finish,
+        )  # fmt: skip
+        self._double_refs = (
+            self._model, self._data, ws.q, ws.v, ws.qn, ws.vn, ws.qdd_double, self._tab,
+        )  # fmt: skip
+        self._stage_refs = (
+            self._model, self._data, ws.qs, ws.vs, ws.qn, self.biped.frame_ids["swing_foot"],
+            self._tab, ws.nle, pk.rk4_stage_double, pk.close_chain_rates,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ public API
@@ -339,7 +351,7 @@ class HybridSimulator:
         self._ws.set_config(c)
         self._ws.set_terrain(self.terrain.edges, self.terrain.heights)
         self._strict = c.strict_unilateral or c.strict_friction
-        self._terminal, self._mu = c.terminal_guards, c.mu
+        self._mu = c.mu
         self._set_x(np.concatenate([q, v]))
         stance.setflags(write=False)
         self._set_stance(stance)
@@ -394,7 +406,9 @@ class HybridSimulator:
             tau, request = parse_output(u)  # else what a control loop passes, used as is
         events = self._log.events
         first = len(events)
-        plain = self._plain and not request
+        plain = 0 if request else self._plain
+        if plain == 2 and not self._terms_x:  # no kept terms at x (after a touchdown)
+            plain = 0
         if not plain and not self._hold_torque(self._tab, tau):  # held only if finite
             self._end(Outcome.DIVERGED, source="controller", tau=tau.tolist())
             return events[first:]
@@ -402,8 +416,10 @@ class HybridSimulator:
         every = self._every
         if every != 0 and self._k % every == 0:  # the sample's row, filled with its forces
             self._row_address = self._log.row_address()
-        if plain:
+        if plain == 1:
             self._plain_period(tau)
+        elif plain == 2:
+            self._plain_double_period(tau)
         else:
             if request and self._mode is Mode.DOUBLE:
                 self._takeoff("requested")
@@ -423,19 +439,16 @@ class HybridSimulator:
         return events[first:]
 
     def _plain_period(self, u: np.ndarray) -> None:
-        """The period of `step` in the common case (`_plain`: single support, no external
-        forces, one RK4 step per period, no strict contact checks) under the torque u:
-        the operations of `_settle`, `_record_sample` and `_integrate` there, without
-        their other cases (u is held by the sample's kernel, if finite)."""
+        """The period of `step` in single support's common case (`_plain` 1) under the
+        torque u: the operations of `_settle`, `_record_sample` and `_integrate` there,
+        without their other cases (u is held by the sample's kernel, if finite)."""
         model, data, q, v, tau, tab, qs, vs, qn, sample, stage, finish = self._plain_refs
         # the sample (`_contact_forces`), with the first RK4 stage
         pin.aba(model, data, q, v, u, _WORLD)
         pin.centerOfMass(model, data, q, v, self._ddq, False)
-        row = self._row_address
-        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # the row's only
-        t = self._t
+        row, t = self._row_address, self._t
         h = (t + self._h) - t  # the step `_integrate` takes
-        status = sample(tab, u, ke, _PREPARE | _HOLD, row, t, h)
+        status = sample(tab, u, _PREPARE | _HOLD, row, t, h)
         if status & _NOT_HELD:
             self._end(Outcome.DIVERGED, source="controller", tau=u.tolist())
             return
@@ -454,9 +467,7 @@ class HybridSimulator:
         pin.aba(model, data, qs, vs, tau, _WORLD)
         # XN and its guards (`_guards`), the step adopted if none fell through 0
         pin.framesForwardKinematics(model, data, qn)
-        if self._terminal:
-            pin.centerOfMass(model, data, _POSITION, False)
-        bits = finish(tab, self._step_end)
+        bits = finish(tab, self._step_end | _COM)
         if bits & _DIVERGED:
             self._end(Outcome.DIVERGED, source="integrator")
             return
@@ -468,6 +479,48 @@ class HybridSimulator:
         self._t = t + h
         if bits:  # the touchdown has just been armed
             self._armed = True
+
+    def _plain_double_period(self, u: np.ndarray) -> None:
+        """The period of `step` in double support's common case (`_plain` 2, the closed
+        chain's terms at x kept by the last step's end) under the torque u: the
+        operations of `_settle`, `_record_sample` and `_integrate` there.
+
+        Skipped, as they do nothing here: the loads' switch and resolution (no external
+        forces), the strict checks (off) and the cases of `_contact_forces`,
+        `_dynamics` and `_guards` that this one excludes: the sample solves from the
+        kept terms (`hold_solve`, as `_contact_forces` does with `_terms_x`), the
+        step's guards need XN's forces (its terms kept for the next sample,
+        `_end_terms`). The plant's take-off at the sample and the events within the
+        step go the general way (`_forced_takeoff`, `_step_event`).
+        """
+        model, data, q, v, qn, vn, acc, tab = self._double_refs
+        if not self._hold_solve(tab, u):  # held only if finite
+            self._end(Outcome.DIVERGED, source="controller", tau=u.tolist())
+            return
+        # the sample (`_contact_forces`), with the first RK4 stage and the guards at x
+        pin.centerOfMass(model, data, q, v, acc, False)
+        row, t = self._row_address, self._t
+        h = (t + self._h) - t  # the step `_integrate` takes
+        status = self._sample(tab, u, _PREPARE | _GUARDS, row, t, h)
+        self._fstatus, self._cached, self._prepared, self._g_valid = status, True, None, True
+        if status & _STANCE_PULLS:  # `_settle`'s take-off, then the period as `step`'s
+            self._forced_takeoff()
+            self._record_sample()
+            self._integrate(self._h)
+            return
+        self._record_sample()
+        # the RK4 step (`_rk4`) from the prepared first stage, XN's guards with its forces
+        if not self._double_stages(3):
+            self._end(Outcome.DIVERGED, source="integrator")
+            return
+        pin.centerOfMass(model, data, qn, vn, self._end_terms(True), False)
+        bits = self._guards_k(tab, self._step_end_forces)
+        if bits & _FELL:
+            self._step_event(h, bits)
+            self._integrate_to(t + self._h, self._h)
+            return
+        self._cached = False  # the step adopted (x = XN, its terms kept: `_terms_x`)
+        self._t = t + h
 
     def abort(self, outcome: Outcome = Outcome.CONTROLLER_FAILURE, **details: Any) -> SimLog:
         """End the run now with `outcome` (e.g. the controller found no solution)."""
@@ -502,14 +555,17 @@ class HybridSimulator:
         self._set_plain()
 
     def _set_plain(self) -> None:
-        """Whether `step` takes `_plain_period` (read there: single support, no external
-        forces, one RK4 step per period, no force guards)."""
-        self._plain = (
-            self._mode is Mode.SINGLE
-            and not self._loads.forces
-            and self.config.substeps == 1
-            and not self._force_guards_on
-        )
+        """The fast period `step` takes (0: none): without external forces, with one RK4
+        step per period and no strict contact checks, 1 (`_plain_period`) in single
+        support, 2 (`_plain_double_period`) in double support with the forced take-off
+        on (its guard needs the step end's forces, whose terms the next sample reuses)."""
+        c = self.config
+        plain = not self._loads.forces and c.substeps == 1
+        plain = plain and not (c.strict_unilateral or c.strict_friction)
+        if self._mode is Mode.SINGLE:
+            self._plain = 1 if plain else 0
+        else:
+            self._plain = 2 if plain and c.force_takeoff else 0
 
     def _set_armed(self, armed: bool) -> None:
         self._armed = armed
@@ -626,9 +682,10 @@ class HybridSimulator:
         merged = renew and self._mode is Mode.DOUBLE
         status = self._contact_forces(guards=merged)
         if status & _STANCE_PULLS and self._mode is Mode.DOUBLE and self.config.force_takeoff:
-            self._takeoff("stance normal force", stance_force=self._fs.tolist())
-            self._contact_forces()
-            renew, merged = True, False
+            self._forced_takeoff()
+        elif renew and not merged:  # else the last step's values still hold
+            self._guards(self._pk.X, self._at_sample)
+        self._g_valid = True
         if self._strict:
             c = self.config
             for foot, f in self._feet():
@@ -638,10 +695,14 @@ class HybridSimulator:
                 if c.strict_friction and f[1] > 0.0 and abs(f[0]) > c.mu * f[1]:
                     self._end(Outcome.FRICTION_VIOLATION, foot=foot, force=f.tolist())
                     return
-        if renew:  # else the last step's values still hold
-            if not merged:
-                self._guards(self._pk.X, self._at_sample)
-            self._g_valid = True
+
+    def _forced_takeoff(self) -> None:
+        """The stance (rear) normal force fell through 0 at the sample (`force_takeoff`):
+        take off, then the sample again in single support, with new guards there."""
+        self._takeoff("stance normal force", stance_force=self._fs.tolist())
+        self._contact_forces()
+        self._guards(self._pk.X, self._at_sample)
+        self._g_valid = True
 
     def _end(self, outcome: Outcome, **details: Any) -> None:
         """Log the final row (forces at the end state, if finite) and close the run."""
@@ -682,12 +743,10 @@ class HybridSimulator:
         else:
             qdd = self._dynamics(q, v, self._pk.X, False)
         pin.centerOfMass(model, data, q, v, qdd, False)
-        row = self._row_address
-        ke = pin.computeKineticEnergy(model, data) if row else 0.0  # from data.v; the row's
         t = self._t
         h = (t + self._h) - t  # the first step `_integrate` takes from here
         flags = (_KEEP if keep else _PREPARE) | (_GUARDS if guards else 0)
-        status = self._sample(self._tab, self._tau, ke, flags, row, t, h)
+        status = self._sample(self._tab, self._tau, flags, self._row_address, t, h)
         self._fstatus, self._cached, self._prepared = status, True, None if keep else h
         return status
 
@@ -713,37 +772,53 @@ class HybridSimulator:
             else:
                 pin.aba(model, data, q, v, self._tau, fext)
             return self._ddq
-        if fext is None and s == _XN:  # `_double_terms` inline: the completion's Jacobian
-            pin.computeAllTerms(model, data, q, v)  # M, h, and data.a at qdd = 0
-            drift, r = pin.getFrameClassicalAcceleration(model, data, self._sw, LWA), self._nle
-        else:
-            drift, r = self._double_terms(q, v, s, False, fext, s != _XN)
-        store = store and fext is None
-        self._double_solve(self._tab, drift.vector, r, _STORE if store else 0)
-        self._terms_stored = store
+        if fext is None and s == _XN:
+            return self._end_terms(store)
+        drift, r = self._double_terms(q, v, s, False, fext, s != _XN)
+        return self._double_qdd(drift.vector, r, _STORE if store and fext is None else 0)
+
+    def _end_terms(self, store: bool) -> np.ndarray:
+        """`_dynamics` at XN without loads: computeAllTerms there (the Jacobian is the
+        completion's, `_rk4`), the drift from pinocchio's data (`FRAME_DRIFT`)."""
+        pin.computeAllTerms(self._model, self._data, self._qn, self._vn)  # M, h, data.a
+        flags = _FRAME_DRIFT | (_STORE if store else 0)
+        return self._double_qdd(_NO_DRIFT, self._nle, flags)
+
+    def _double_qdd(self, drift: np.ndarray, r: np.ndarray, flags: int) -> np.ndarray:
+        """`double_solve` (drift, r, flags), its terms kept with `STORE` (`_terms_stored`);
+        the qdd, a view of ACC."""
+        self._double_solve(self._tab, drift, r, flags)
+        self._terms_stored = bool(flags & _STORE)
         return self._qdd_double
 
     def _double_terms(
         self, q: np.ndarray, v: np.ndarray, s: int, write: bool, fext, jacobian: bool = True
     ):
+        """`_chain_terms` and the foot drift Jdot qd: (its Motion, r or data.nle)."""
+        r = self._chain_terms(q, v, s, write, fext, jacobian)
+        return pin.getFrameClassicalAcceleration(self._model, self._data, self._sw, LWA), r
+
+    def _chain_terms(
+        self, q: np.ndarray, v: np.ndarray, s: int, write: bool, fext, jacobian: bool = True
+    ) -> np.ndarray:
         """pinocchio's terms of the closed chain at the state at offset s: the foot
         Jacobian (if `jacobian`; `close_chain_rates`: JC, J34, and v3, v4 by eq. (9) if
         `write`), M and h (data.M, data.nle: computeAllTerms without loads), with loads
-        r = rnea(q, v, 0, fext) = h - sum J^T f, and the foot drift Jdot qd. Returns
-        (the drift's Motion, r or data.nle)."""
-        model, data, sw = self._model, self._data, self._sw
+        r = rnea(q, v, 0, fext) = h - sum J^T f, and the joints' motion at qdd = 0 (for
+        the drift, `_frame_drift`). Returns r or data.nle."""
+        model, data = self._model, self._data
         if jacobian:
-            jac = pin.computeFrameJacobian(model, data, q, sw, LWA)
+            jac = pin.computeFrameJacobian(model, data, q, self._sw, LWA)
             self._chain_rates(self._tab, jac, s | write << 8)  # `chain_code`
         if fext is None:
             pin.computeAllTerms(model, data, q, v)  # M, h, and data.a at qdd = 0
-            return pin.getFrameClassicalAcceleration(model, data, sw, LWA), self._nle
+            return self._nle
         pin.crba(model, data, q)
         if self.config.double_support == "kkt":
             pin.nonLinearEffects(model, data, q, v)
         r = pin.rnea(model, data, q, v, self._zero, fext)
         pin.forwardKinematics(model, data, q, v, self._zero)
-        return pin.getFrameClassicalAcceleration(model, data, sw, LWA), r
+        return r
 
     def _record_sample(self) -> None:
         """Track violations at the sample (after `_contact_forces`, which filled its row)."""
@@ -760,41 +835,45 @@ class HybridSimulator:
         if self._prepared != h:  # else the sample has prepared the first stage
             self._rk4_begin(tab, h, cached)
         self._prepared = None
-        qs, vs = self._qs, self._vs
-        active = self._loads.active
-        if self._mode is Mode.SINGLE:
-            model, data, tau, stage = self._model, self._data, self._tau, self._rk4_stage
-            if active:
-                fext_at = self._fast.fext_at
-                for _ in range(3 if cached else 4):
-                    pin.aba(model, data, qs, vs, tau, fext_at(qs, active))
-                    sq = stage(tab)
-                return math.isfinite(sq)
-            if not cached:
-                pin.aba(model, data, qs, vs, tau, _WORLD)
-                stage(tab)
-            pin.aba(model, data, qs, vs, tau, _WORLD)
-            stage(tab)
-            pin.aba(model, data, qs, vs, tau, _WORLD)
-            stage(tab)
-            pin.aba(model, data, qs, vs, tau, _WORLD)
-            return math.isfinite(stage(tab))
-        pk, model, data, sw = self._pk, self._model, self._data, self._sw
-        stage, chain_rates = self._rk4_stage_double, self._chain_rates
+        if self._mode is Mode.DOUBLE:
+            return self._double_stages(3 if cached else 4)
+        qs, vs, active = self._qs, self._vs, self._loads.active
+        model, data, tau, stage = self._model, self._data, self._tau, self._rk4_stage
         if active:
+            fext_at = self._fast.fext_at
             for _ in range(3 if cached else 4):
+                pin.aba(model, data, qs, vs, tau, fext_at(qs, active))
+                sq = stage(tab)
+            return math.isfinite(sq)
+        if not cached:
+            pin.aba(model, data, qs, vs, tau, _WORLD)
+            stage(tab)
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        stage(tab)
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        stage(tab)
+        pin.aba(model, data, qs, vs, tau, _WORLD)
+        return math.isfinite(stage(tab))
+
+    def _double_stages(self, n: int) -> bool:
+        """The last n stages of an RK4 step in double support (`rk4_stage_double`), each
+        stage state's chain closed first, then XN's rates (eq. (9)); False if XN is not
+        finite."""
+        model, data, qs, vs, qn, sw, tab, nle, stage, chain_rates = self._stage_refs
+        active = self._loads.active
+        if active:
+            pk = self._pk
+            for _ in range(n):
                 fext = self._fast.fext_at(qs, active)  # at the stage state, before its IK
                 pk.close_chain_ik(tab, pk.XS)
-                drift, r = self._double_terms(qs, vs, pk.XS, True, fext)
-                stage(tab, drift.vector, r)
-        else:  # `_double_terms` without loads, inline: the stage states' chains closed
-            nle, code = self._nle, self._stage_chain
-            for _ in range(3 if cached else 4):
+                stage(tab, self._chain_terms(qs, vs, pk.XS, True, fext))
+        else:  # `_chain_terms` without loads, inline: the stage states' chains closed
+            code = self._stage_chain
+            for _ in range(n):
                 chain_rates(tab, pin.computeFrameJacobian(model, data, qs, sw, LWA), code)
                 pin.computeAllTerms(model, data, qs, vs)  # M, h, and data.a at qdd = 0
-                drift = pin.getFrameClassicalAcceleration(model, data, sw, LWA)
-                stage(tab, drift.vector, nle)
-        jac = pin.computeFrameJacobian(model, data, self._qn, sw, LWA)
+                stage(tab, nle)
+        jac = pin.computeFrameJacobian(model, data, qn, sw, LWA)
         return math.isfinite(chain_rates(tab, jac, self._end_chain))
 
     def _swing_height(self, q: np.ndarray) -> float:
@@ -819,14 +898,13 @@ class HybridSimulator:
             code |= _WITH_FORCES
             if single:
                 pin.updateFramePlacement(model, data, self._sw)
-        else:
+        else:  # the kinematics, the CoM from them in the kernel
             q = self._states[s][0]
             if single:  # the swing foot's placement too
                 pin.framesForwardKinematics(model, data, q)
             else:
                 pin.forwardKinematics(model, data, q)
-            if self._terminal:
-                pin.centerOfMass(model, data, _POSITION, False)
+            code |= _COM
         return self._guards_k(self._tab, code)
 
     def _integrate(self, h: float) -> None:

@@ -16,18 +16,23 @@ was numpy and Python, so that a control period is a handful of calls:
   the KKT system [[M, J^T], [J, 0]] [qdd; -lambda] = [tau - h; -Jdot qd]
   (`kkt_solve`) or the reduced eq. (11) in qa = (q1, q2, q5) (`gamma_solve`);
   `double_solve` picks one, and may keep the tau-independent terms of a step's end
-  for the sample that follows there;
+  for the sample that follows there (`hold_solve`: the new torque held, then solved
+  from them);
 * the inelastic impact eq. (5)-(6) (`impact`);
 * the guard values and their sign changes, with the adoption of a step (`guards`).
 
 Memory. The plant's numbers live in one float64 workspace (`Workspace.w`, layout: the
 offsets below) and in pinocchio's Data (data.ddq, data.M, data.nle, data.com[0],
-data.vcom[0], data.acom[0], the swing foot's data.oMf translation), which the kernels
-read in place through one int64 address table (`wbc.kernels.memory`; the arrays are
-fetched once: each stays valid for the Data's lifetime). The workspace kernels take
-the table's address, an int: few scalar arguments are the cheapest to pass. States
-(q, v) are 10-vectors at X (the current state), XS (an RK4 stage) and XN (the end of
-a step); the kernels allocate nothing (scratch space is in the workspace).
+data.vcom[0], data.acom[0], the swing foot's data.oMf translation, the joints'
+data.liMi and data.v, and data.a and data.oMi's rotation of the swing foot's joint),
+which the kernels read in place through one int64 address table (`wbc.kernels.memory`;
+the arrays are fetched once: each stays valid for the Data's lifetime). From that data
+they also derive what a pinocchio call would return (`_frame_drift`, `_kinetic_energy`,
+`_com_position`: its operations in its order, tested equal), one call fewer each. The
+workspace kernels take the table's address, an int: few scalar arguments are the
+cheapest to pass. States (q, v) are 10-vectors at X (the current state), XS (an RK4
+stage) and XN (the end of a step); the kernels allocate nothing (scratch space is in
+the workspace).
 
 The array kernels (`leg_ik`, `leg_reach`, `chain`, `kkt_solve`, `gamma_solve`,
 `impact`) also serve `wbc.sim.biped.BipedKernels`; tests/test_plant_kernels.py checks
@@ -56,6 +61,7 @@ __all__ = [
     "gamma_solve",
     "guard_code",
     "guards",
+    "hold_solve",
     "hold_torque",
     "impact",
     "kkt_solve",
@@ -112,17 +118,28 @@ MODE_VALUE, STEP = 166, 167  # logged: `Mode` value, touchdowns so far
 # the closed chain's tau-independent terms at a step's end, for the next sample there
 # (`double_solve` STORE / CACHED): M (5 x 5), h, drift (x, z), JC, J34
 C_M, C_H, C_DRIFT, C_JC, C_J34 = 168, 193, 198, 200, 210
-SCRATCH, N_SCRATCH = 219, 64  # the solves' scratch (then 7 more: drift, residual)
-NW = SCRATCH + N_SCRATCH + 7
+FOOT_P = 219  # the swing foot's placement in its joint (x, y, z) [m] (`_frame_drift`)
+# the bodies of joints 1..NQ, NB each: mass, lever (3), rotational inertia about the CoM
+# (xx, xy, yy, xz, yz, zz, as pinocchio's Symmetric3), armature (`_kinetic_energy`)
+BODY, NB = 222, 11
+COM_S = BODY + NQ * NB  # `_com_position`'s subtree masses and sums (NQ + 1, 3 (NQ + 1))
+SCRATCH, N_SCRATCH = COM_S + 4 * (NQ + 1), 64  # the solves' scratch (then 7 more:
+NW = SCRATCH + N_SCRATCH + 7  # drift, residual)
 assert F == X + 2 * NQ  # a state snapshot copies x and the forces at once
 
 # address table entries
 T_W, T_DDQ, T_COM, T_VCOM, T_ACOM, T_FOOT, T_M, T_NLE, T_EDGES, T_HEIGHTS, T_NEDGES = range(11)
-NT = 11
+# the swing foot's joint in pinocchio's Data: data.a, data.v (6, linear then angular) and
+# data.oMi's rotation (3 x 3, column-major)
+T_A, T_V, T_R = 11, 12, 13
+# the joints 1..NQ: data.liMi's rotations (column-major) and translations, data.v, and
+# the joints' parents (integers)
+T_LR, T_LT, T_VJ, T_PARENT = 14, 14 + NQ, 14 + 2 * NQ, 14 + 3 * NQ
+NT = 14 + 4 * NQ
 # `sample` flags
 KEEP, PREPARE, GUARDS, HOLD = 1, 2, 4, 8
 # `double_solve` flags
-STORE, CACHED = 1, 2
+STORE, CACHED, FRAME_DRIFT = 1, 2, 4
 
 _TWO_PI = 2.0 * math.pi
 _NAN = math.nan
@@ -312,13 +329,98 @@ def _gamma(M, h, tau, e, gam, qdd, lam, s):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
-def _double_solve(t, w, drift, r):  # pragma: no cover - compiled
+def _double_solve(t, w, drift, r, frame):  # pragma: no cover - compiled
     """Double-support qdd and lambda into ACC, LAM after crba, nle (with loads, r =
-    rnea(q, v, 0, fext)) and the drift Jdot qd = drift[0], drift[2] (a Motion's vector)."""
+    rnea(q, v, 0, fext)) and the drift Jdot qd: from pinocchio's joint data if `frame`
+    (`_frame_drift`), else drift[0], drift[2] (a Motion's vector). Returns the drift."""
     gam = w[SCRATCH + N_SCRATCH : SCRATCH + N_SCRATCH + 2]
-    gam[0], gam[1] = drift[0], drift[2]
+    if frame:
+        _frame_drift(t, w, gam)
+    else:
+        gam[0], gam[1] = drift[0], drift[2]
     M, nle = f64(t[T_M], NQ * NQ), f64(t[T_NLE], NQ)
     _solve_terms(w, M, nle, r, gam, w[JC : JC + 2 * NQ], w[J34 : J34 + 9])
+    return gam
+
+
+@numba.njit(inline="always")
+def _rotate(R, x, y, z):  # pragma: no cover - compiled
+    """R (x, y, z) for R 3 x 3 column-major, each row summed left to right (as Eigen)."""
+    return (
+        (R[0] * x + R[3] * y) + R[6] * z,
+        (R[1] * x + R[4] * y) + R[7] * z,
+        (R[2] * x + R[5] * y) + R[8] * z,
+    )
+
+
+@numba.njit(inline="always")
+def _frame_drift(t, w, gam):  # pragma: no cover - compiled
+    """The swing foot's classical acceleration Jdot qd (x, z) [m/s^2] into gam, from
+    pinocchio's data of its joint (after computeAllTerms, or forwardKinematics(q, v,
+    0)): a, v and the rotation R of oMi, with the foot at p in the joint (FOOT_P):
+    R (a_lin + a_ang x p) + (R v_ang) x R (v_lin + v_ang x p), in the operations and
+    order of getFrameClassicalAcceleration(LOCAL_WORLD_ALIGNED) (so equal to it)."""
+    a, v, R = f64(t[T_A], 6), f64(t[T_V], 6), f64(t[T_R], 9)
+    px, py, pz = w[FOOT_P], w[FOOT_P + 1], w[FOOT_P + 2]
+    lx, ly, lz = _rotate(
+        R, v[0] + (v[4] * pz - v[5] * py), v[1] + (v[5] * px - v[3] * pz),
+        v[2] + (v[3] * py - v[4] * px),
+    )  # fmt: skip
+    wx, wy, wz = _rotate(R, v[3], v[4], v[5])
+    ax, _, az = _rotate(
+        R, a[0] + (a[4] * pz - a[5] * py), a[1] + (a[5] * px - a[3] * pz),
+        a[2] + (a[3] * py - a[4] * px),
+    )  # fmt: skip
+    gam[0] = ax + (wy * lz - wz * ly)
+    gam[1] = az + (wx * ly - wy * lx)
+
+
+@numba.njit(inline="always")
+def _kinetic_energy(t, w, s):  # pragma: no cover - compiled
+    """pinocchio's computeKineticEnergy after its forward kinematics (to the velocities)
+    at the state at offset s: 1/2 sum_i (v_i . I_i v_i + armature_i qd_i^2) [J], from
+    data.v and the bodies (BODY), in its operations and order (so equal to it)."""
+    e = 0.0
+    for j in range(NQ):
+        b = BODY + NB * j
+        m, cx, cy, cz = w[b], w[b + 1], w[b + 2], w[b + 3]
+        v = f64(t[T_VJ + j], 6)
+        lx, ly, lz, ax, ay, az = v[0], v[1], v[2], v[3], v[4], v[5]
+        kx, ky, kz = cy * az - cz * ay, cz * ax - cx * az, cx * ay - cy * ax  # c x w
+        res = m * (((lx * lx + ly * ly) + lz * lz) - 2.0 * ((lx * kx + ly * ky) + lz * kz))
+        nm = -m  # -m c x (c x w)
+        ux, uy, uz = nm * (cy * kz - cz * ky), nm * (cz * kx - cx * kz), nm * (cx * ky - cy * kx)
+        res += (ax * ux + ay * uy) + az * uz
+        res += (
+            w[b + 4] * (ax * ax) + w[b + 6] * (ay * ay) + w[b + 9] * (az * az)
+            + 2.0 * (w[b + 5] * (ax * ay) + w[b + 7] * (ax * az) + w[b + 8] * (ay * az))
+        )  # fmt: skip
+        e += res
+        qd = w[s + NQ + j]
+        e += w[b + 10] * (qd * qd)
+    return e * 0.5
+
+
+@numba.njit(inline="always")
+def _com_position(t, w):  # pragma: no cover - compiled
+    """pinocchio's centerOfMass(POSITION) after its forward kinematics (data.liMi): the
+    subtrees' masses and sums m c, accumulated from the leaves to the root, over the
+    total mass; its operations and order (so equal to data.com[0] then). Returns z."""
+    mass, c = w[COM_S : COM_S + NQ + 1], w[COM_S + NQ + 1 : COM_S + 4 * (NQ + 1)]
+    mass[0] = c[0] = c[1] = c[2] = 0.0
+    for j in range(NQ):
+        b, m = BODY + NB * j, w[BODY + NB * j]
+        mass[j + 1] = m
+        c[3 * j + 3], c[3 * j + 4], c[3 * j + 5] = m * w[b + 1], m * w[b + 2], m * w[b + 3]
+    for i in range(NQ, 0, -1):
+        p, mi = t[T_PARENT + i - 1], mass[i]
+        R, tr = f64(t[T_LR + i - 1], 9), f64(t[T_LT + i - 1], 3)
+        rx, ry, rz = _rotate(R, c[3 * i], c[3 * i + 1], c[3 * i + 2])
+        mass[p] += mi
+        c[3 * p] += rx + mi * tr[0]
+        c[3 * p + 1] += ry + mi * tr[1]
+        c[3 * p + 2] += rz + mi * tr[2]
+    return c[2] / mass[0]
 
 
 @numba.njit(inline="always")
@@ -335,6 +437,24 @@ def _solve_terms(w, M, nle, r, gam, jc, e):  # pragma: no cover - compiled
     else:
         h = r if w[LOADED] != 0.0 else nle
         _gamma(M, h, tau, e, gam, w[ACC : ACC + NQ], w[LAM : LAM + 2], s)
+
+
+@numba.njit(inline="always")
+def _cached_solve(w):  # pragma: no cover - compiled
+    """`_solve_terms` on the terms a step's end kept (C_*; `double_solve` CACHED)."""
+    h = w[C_H : C_H + NQ]
+    jc, e = w[C_JC : C_JC + 2 * NQ], w[C_J34 : C_J34 + 9]
+    _solve_terms(w, w[C_M : C_M + NQ * NQ], h, h, w[C_DRIFT : C_DRIFT + 2], jc, e)
+
+
+@numba.njit(inline="always")
+def _hold(w, tau):  # pragma: no cover - compiled
+    """Hold tau (into TAU) if it is finite (tau . tau finite); True if held."""
+    if not math.isfinite(_sumsq(tau, NQ)):
+        return False
+    for i in range(NQ):
+        w[TAU + i] = tau[i]
+    return True
 
 
 @numba.njit(inline="always")
@@ -397,9 +517,10 @@ def _terrain(t, x):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
-def _guard_values(t, w, s, fo, out):  # pragma: no cover - compiled
-    """Guard values at the state at offset s (pinocchio's FK, swing-foot placement and
-    CoM already at it), forces at offset fo (`wbc.sim.hybrid.HybridSimulator._guards`)."""
+def _guard_values(t, w, s, fo, out, com):  # pragma: no cover - compiled
+    """Guard values at the state at offset s (pinocchio's FK and swing-foot placement
+    already at it, and its CoM, else computed if `com`: `_com_position`), forces at offset
+    fo (`wbc.sim.hybrid.HybridSimulator._guards`)."""
     for i in range(NG):
         out[i] = 1.0
     double, armed, terminal = w[DOUBLE] != 0.0, w[ARMED_FLAG] != 0.0, w[TERMINAL] != 0.0
@@ -416,7 +537,7 @@ def _guard_values(t, w, s, fo, out):  # pragma: no cover - compiled
         elif terminal:
             out[G_BELOW] = height + w[GROUND_TOL]
     if terminal:
-        out[G_FALL] = f64(t[T_COM], 3)[2] - w[FALL_HEIGHT]
+        out[G_FALL] = (_com_position(t, w) if com else f64(t[T_COM], 3)[2]) - w[FALL_HEIGHT]
         out[G_KNEE_STANCE] = q[1]
         if double:  # the front leg stretched: cos(q4) reaches 1
             c = _reach(q, w[FRONT], w[FRONT + 1], w[SHANK], w[THIGH])[0]
@@ -437,10 +558,10 @@ def _guard_values(t, w, s, fo, out):  # pragma: no cover - compiled
 
 
 @numba.njit(inline="always")
-def _guards(t, w, s, fo, commit):  # pragma: no cover - compiled
+def _guards(t, w, s, fo, commit, com):  # pragma: no cover - compiled
     """`guards`."""
     gn = w[GN : GN + NG]
-    _guard_values(t, w, s, fo, gn)
+    _guard_values(t, w, s, fo, gn, com)
     mask = 0
     for i in range(NG):
         if w[G + i] > 0.0 and 0.0 >= gn[i]:
@@ -454,7 +575,7 @@ def _guards(t, w, s, fo, commit):  # pragma: no cover - compiled
         if commit == 1 and w[DOUBLE] == 0.0 and w[ARMED_FLAG] == 0.0:
             if w[HEIGHT] > w[CLEARANCE]:
                 w[ARMED_FLAG] = 1.0
-                _guard_values(t, w, X, fo, w[G : G + NG])
+                _guard_values(t, w, X, fo, w[G : G + NG], com)
                 mask |= ARMED
     return mask
 
@@ -611,11 +732,17 @@ def impact(minv, jc, v, v_plus, lam):
 @jit("boolean(int64, float64[:])")
 def hold_torque(tab, tau):
     """Hold tau (5,) [N m] (into TAU) if it is finite (tau . tau finite); True if held."""
-    if not math.isfinite(_sumsq(tau, NQ)):
-        return False
+    return _hold(_open(tab)[1], tau)
+
+
+@jit("boolean(int64, float64[:])")
+def hold_solve(tab, tau):
+    """`hold_torque`, then, if held, `double_solve` CACHED: the sample's qdd and lambda
+    (ACC, LAM) at x in double support from the terms its step end kept. True if held."""
     w = _open(tab)[1]
-    for i in range(NQ):
-        w[TAU + i] = tau[i]
+    if not _hold(w, tau):
+        return False
+    _cached_solve(w)
     return True
 
 
@@ -645,25 +772,24 @@ def close_chain_rates(tab, J, code):
 def double_solve(tab, drift, r, flags):
     """Double-support qdd, lambda into ACC, LAM (`kkt_solve` or `gamma_solve` by the KKT
     flag) from data.M, data.nle (with loads, r = rnea(q, v, 0, fext)), the held tau,
-    JC / J34 and the drift (a Motion's vector: Jdot qd = drift[0], drift[2]).
+    JC / J34 and the drift (a Motion's vector: Jdot qd = drift[0], drift[2]; with
+    `FRAME_DRIFT`, from pinocchio's data instead, drift unused: `_frame_drift`).
 
     `STORE`: also keep those terms (without loads) at C_*; `CACHED`: solve from the kept
     terms instead (drift and r unused), e.g. at a sample where a step's end had them.
     """
     t, w = _open(tab)
     if flags & CACHED:
-        h = w[C_H : C_H + NQ]
-        jc, e = w[C_JC : C_JC + 2 * NQ], w[C_J34 : C_J34 + 9]
-        _solve_terms(w, w[C_M : C_M + NQ * NQ], h, h, w[C_DRIFT : C_DRIFT + 2], jc, e)
+        _cached_solve(w)
         return
-    _double_solve(t, w, drift, r)
+    gam = _double_solve(t, w, drift, r, flags & FRAME_DRIFT != 0)
     if flags & STORE:
         M, nle = f64(t[T_M], NQ * NQ), f64(t[T_NLE], NQ)
         for i in range(NQ * NQ):
             w[C_M + i] = M[i]
         for i in range(NQ):
             w[C_H + i] = nle[i]
-        w[C_DRIFT], w[C_DRIFT + 1] = drift[0], drift[2]
+        w[C_DRIFT], w[C_DRIFT + 1] = gam[0], gam[1]
         for i in range(2 * NQ):
             w[C_JC + i] = w[JC + i]
         for i in range(9):
@@ -681,23 +807,21 @@ def forces(tab):
     return _status(w, FG, finite)
 
 
-@jit("int64(int64, float64[:], float64, int64, int64, float64, float64)")
-def sample(tab, tau, ke, flags, row_address, time, h):
+@jit("int64(int64, float64[:], int64, int64, float64, float64)")
+def sample(tab, tau, flags, row_address, time, h):
     """A control sample at x, after pinocchio's centerOfMass(q, v, qdd) there: the ground
     forces into F (`forces`; the last ones kept if `KEEP` and the new ones are not
-    finite), its qdd (QDD0), CoM and its velocity (COM), kinetic energy `ke` [J] (KE);
-    the log row at `row_address` (if not 0; `row`) at `time` [s]. With `HOLD`, first
+    finite), its qdd (QDD0), CoM and its velocity (COM); with the log row at
+    `row_address` (if not 0; `row`) at `time` [s], the kinetic energy [J] there (KE,
+    `_kinetic_energy`; else 0). With `HOLD`, first
     hold tau (5,) [N m] as `hold_torque` does; if it is not finite, return `NOT_HELD` and
     do nothing else (else tau is unused). With `PREPARE`, the
     first RK4 stage of a step of h [s] from there (`rk4_begin`, cached); with `GUARDS`
     (double support: no foot placement needed), the guards at x with these forces (G).
     Returns the status bits of F (FINITE: of the new forces)."""
     t, w = _open(tab)
-    if flags & HOLD:
-        if not math.isfinite(_sumsq(tau, NQ)):
-            return NOT_HELD
-        for i in range(NQ):
-            w[TAU + i] = tau[i]
+    if flags & HOLD and not _hold(w, tau):
+        return NOT_HELD
     fx, fz, lx, lz, finite = _forces(t, w)
     if finite or flags & KEEP == 0:
         w[F], w[F + 1], w[F + 2], w[F + 3] = fx, fz, lx, lz
@@ -706,13 +830,13 @@ def sample(tab, tau, ke, flags, row_address, time, h):
     for i in range(NQ):
         w[QDD0 + i] = qdd[i]
     w[COM], w[COM + 1], w[COM + 2], w[COM + 3] = com[0], com[2], vcom[0], vcom[2]
-    w[KE] = ke
+    w[KE] = _kinetic_energy(t, w, X) if row_address != 0 else 0.0
     if row_address != 0:
         _row(w, row_address, time)
     if flags & PREPARE:
         _begin(w, h, True)
     if flags & GUARDS:
-        _guards(t, w, X, F, 2)
+        _guards(t, w, X, F, 2, False)
     return _status(w, F, finite)
 
 
@@ -755,33 +879,36 @@ def rk4_finish(tab, code):
     _stage_slope(w, 3, f64(t[T_DDQ], NQ))
     if not math.isfinite(_next_stage(w, 3, w[H], False)):
         return DIVERGED
-    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3)
+    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3, code >> 19 & 1 != 0)
 
 
-@jit("float64(int64, float64[::1], float64[::1])")
-def rk4_stage_double(tab, drift, r):
-    """Double support: `double_solve` at XS, k_i = (v, ACC), then the next stage state (its
-    chain closed if the IK flag is set), or XN after the last (its chain closed)."""
+@jit("float64(int64, float64[::1])")
+def rk4_stage_double(tab, r):
+    """Double support: `double_solve` at XS (`FRAME_DRIFT`: after computeAllTerms, or with
+    loads forwardKinematics(q, v, 0), there), k_i = (v, ACC), then the next stage state
+    (its chain closed if the IK flag is set), or XN after the last (its chain closed)."""
     t, w = _open(tab)
     i = int(w[STAGE])
     if not 0 <= i <= 3:  # no step begun (`rk4_begin`)
         return _NAN
-    _double_solve(t, w, drift, r)
+    _double_solve(t, w, r, r, True)
     _stage_slope(w, i, w[ACC : ACC + NQ])
     return _next_stage(w, i, w[H], w[IK] != 0.0 or i == 3)
 
 
-def guard_code(s: int, fo: int, commit: int, forces: bool = False) -> int:
-    """`guards`'s code: the state's offset s, the forces' offset fo, the commit mode, and
-    whether to compute the forces at s first (into FG, as `forces` does)."""
-    return s | fo << 8 | commit << 16 | int(forces) << 18
+def guard_code(s: int, fo: int, commit: int, forces: bool = False, com: bool = False) -> int:
+    """`guards`'s code: the state's offset s, the forces' offset fo, the commit mode,
+    whether to compute the forces at s first (into FG, as `forces` does), and whether to
+    compute the CoM from the kinematics at s (`_com_position`; else pinocchio's)."""
+    return s | fo << 8 | commit << 16 | int(forces) << 18 | int(com) << 19
 
 
 @jit("int64(int64, int64)")
 def guards(tab, code):
     """Guard values into GN at the state at offset s, forces at offset fo (`guard_code`;
-    with its forces flag, the forces at s are computed first, into FG), and the bit mask
-    of guards that fell from > 0 (G) to <= 0 (GN).
+    with its forces flag, the forces at s are computed first, into FG; with its CoM flag,
+    the CoM from pinocchio's kinematics at s, else its centerOfMass there), and the bit
+    mask of guards that fell from > 0 (G) to <= 0 (GN).
 
     commit = 1 (the end of a step): with no such guard, adopt the step: X = XN, G = GN,
     and arm the touchdown once the swing foot is above the clearance (G recomputed,
@@ -791,7 +918,7 @@ def guards(tab, code):
     if code >> 18 & 1:
         fx, fz, lx, lz, _ = _forces(t, w)
         w[FG], w[FG + 1], w[FG + 2], w[FG + 3] = fx, fz, lx, lz
-    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3)
+    return _guards(t, w, code & 255, (code >> 8) & 255, (code >> 16) & 3, code >> 19 & 1 != 0)
 
 
 # ---------------------------------------------------------------- the workspace
@@ -821,16 +948,35 @@ class Workspace:
         w[MASS], w[GRAV], w[MG] = biped.mass, biped.g, biped.mass * biped.g
         w[SHANK], w[THIGH] = p.shank_length, p.thigh_length
         sw = biped.frame_ids["swing_foot"]
+        model = biped.model
+        foot = model.frames[sw]
+        w[FOOT_P : FOOT_P + 3] = foot.placement.translation
+        for j in range(NQ):  # the bodies of joints 1..NQ (`_kinetic_energy`)
+            body, b = model.inertias[j + 1], BODY + NB * j
+            S = body.inertia
+            w[b], w[b + 1 : b + 4] = body.mass, body.lever
+            w[b + 4 : b + 10] = S[0, 0], S[0, 1], S[1, 1], S[0, 2], S[1, 2], S[2, 2]
+            w[b + 10] = model.armature[j]
         self.ddq, self.nle = data.ddq, data.nle
         # views of pinocchio's memory, valid for the Data's lifetime (kept referenced)
+        j = foot.parentJoint
         self._data_views = (
             data.ddq, data.com[0], data.vcom[0], data.acom[0], data.oMf[sw].translation,
             data.M, data.nle,
+        )  # fmt: skip
+        self._joint_views = (data.a[j].vector, data.v[j].vector, data.oMi[j].rotation)
+        joints = range(1, NQ + 1)
+        self._tree_views = (
+            *(data.liMi[i].rotation for i in joints), *(data.liMi[i].translation for i in joints),
+            *(data.v[i].vector for i in joints),
         )  # fmt: skip
         self._terrain = (np.zeros(1), np.zeros(1))
         self.tab = np.zeros(NT, dtype=np.int64)
         self.tab[T_W] = addresses(w)[0]
         self.tab[T_DDQ : T_NLE + 1] = addresses(*self._data_views)
+        self.tab[T_A : T_R + 1] = addresses(*self._joint_views)
+        self.tab[T_LR:T_PARENT] = addresses(*self._tree_views)
+        self.tab[T_PARENT : T_PARENT + NQ] = [model.parents[i] for i in joints]
         self.tab_address = int(addresses(self.tab)[0])
         self.set_terrain((), (0.0,))
 

@@ -11,7 +11,8 @@ are filled first, from `groups`: `wbc.kernels.rows`), with the table of
 J_A: the rows of the projected levels above l; a level with projected = False adds
 J^T f unprojected and does not enter J_A. Mc^-1 = M^-1 - M^-1 Jc^T (Jc M^-1 Jc^T)^-1
 Jc M^-1 with contacts (`wbc.reduced`), else M^-1. With contacts, tau is then completed
-by eq. (27) (`wbc.kernels.contacts.distribute`). Writes tau; returns 0, or
+by eq. (27) (`wbc.kernels.contacts.distribute`). Writes x = [qdd; tau; lambda], qdd
+and lambda those tau produces (`motion`, the forward dynamics); returns 0, or
 1 + the position of the level whose higher levels are singular, or -1 (M or
 Jc M^-1 Jc^T not positive definite), -2 (Jc W Jc^T not positive definite).
 """
@@ -106,9 +107,56 @@ def _project(R, rows, Mc, damping, t):
     return True
 
 
+@jit("boolean(float64[::1], int64, float64[:, ::1], float64[::1], float64[::1])")
+def motion(buf, nq, Jc, drift, x):
+    """qdd and lambda of x = [qdd; tau; lambda] from its tau, by the forward dynamics
+    M qdd + h = tau + Jc^T lambda, Jc qdd = -Jc_dot v (eq. (2), (7)):
+    lambda = -(Jc M^-1 Jc^T)^-1 (Jc_dot v + Jc M^-1 (tau - h)), qdd = M^-1 (tau - h +
+    Jc^T lambda). False when M or Jc M^-1 Jc^T is not positive definite."""
+    k, nv = Jc.shape
+    oM, oh = nq + nv, nq + nv + nv * nv
+    L = np.empty((nv, nv))
+    f = np.empty((nv, 1))
+    for i in range(nv):
+        for j in range(nv):
+            L[i, j] = buf[oM + i * nv + j]
+        f[i, 0] = x[nv + i] - buf[oh + i]
+    if not cholesky(L):
+        return False
+    if k:
+        B = Jc.T.copy()  # M^-1 Jc^T
+        cholesky_solve(L, B)
+        Mf = f.copy()
+        cholesky_solve(L, Mf)
+        S = np.empty((k, k))
+        r = np.empty((k, 1))
+        for a in range(k):
+            s = drift[a]
+            for j in range(nv):
+                s += Jc[a, j] * Mf[j, 0]
+            r[a, 0] = -s
+            for c in range(k):
+                s = 0.0
+                for j in range(nv):
+                    s += Jc[a, j] * B[j, c]
+                S[a, c] = s
+        if not cholesky(S):
+            return False
+        cholesky_solve(S, r)  # lambda
+        for a in range(k):
+            x[2 * nv + a] = r[a, 0]
+            for i in range(nv):
+                f[i, 0] += Jc[a, i] * r[a, 0]
+    cholesky_solve(L, f)
+    for i in range(nv):
+        x[i] = f[i, 0]
+    return True
+
+
 @jit("int64(float64[::1], float64[:, ::1], int64[:, ::1], int64[::1], float64, float64[::1])")
-def nullspace_tick(buf, R, groups, tab, damping, tau):
-    """tau of eq. (26) + (27) (module docstring)."""
+def nullspace_tick(buf, R, groups, tab, damping, x):
+    """x = [qdd; tau; lambda]: tau of eq. (26) + (27) (module docstring), qdd and
+    lambda those it produces (`motion`)."""
     builtin_rows(buf, R, groups)
     nq, nv, k, nc, w_kind = tab[0], tab[1], tab[2], tab[3], tab[4]
     m = R.shape[0]
@@ -131,6 +179,7 @@ def nullspace_tick(buf, R, groups, tab, damping, tau):
         return -1
     higher = np.empty(m, dtype=np.int64)  # rows of the projected levels so far
     nh = 0
+    tau = x[nv : 2 * nv]
     for i in range(nv):
         tau[i] = 0.0
     t = np.empty(nv)
@@ -157,4 +206,6 @@ def nullspace_tick(buf, R, groups, tab, damping, tau):
         lam = np.empty(k)
         if not distribute(Jc, r, w_kind, W, f64(tab[9], nv), tau, lam):
             return -2
+    if not motion(buf, nq, Jc, drift, x):
+        return -1
     return 0

@@ -41,7 +41,7 @@ class Solution:
     Attributes:
         tau: joint torques (na,) [N m].
         qdd: joint accelerations (nv,) [rad/s^2] (for `nullspace`, those the torques
-            produce with the contacts, by forward dynamics, computed on first access).
+            produce with the contacts, by forward dynamics).
         forces: contact forces [N] by contact frame, world axes along each contact's
             axes: the active contacts' lambda and the base reaction (computed on first
             access, like residuals and violation).
@@ -56,7 +56,7 @@ class Solution:
     solve_time: float
     solver: str
     iterations: int
-    _x: np.ndarray | Callable[[], np.ndarray] = field(repr=False)
+    _x: np.ndarray = field(repr=False)
     _equations: StackEquations = field(repr=False)
     _rows: Rows | None = field(repr=False)
     _constraints: Sequence[Constraint] = field(repr=False)
@@ -67,8 +67,6 @@ class Solution:
     @property
     def x(self) -> np.ndarray:
         """The decision vector [qdd; tau; lambda] (nx,)."""
-        if callable(self._x):
-            self._x = self._x()
         return self._x
 
     @property
@@ -139,20 +137,17 @@ def make_solution(
     stack: Stack,
     state: State,
     equations: StackEquations,
-    x: np.ndarray | Callable[[], np.ndarray],
+    x: np.ndarray,
     status: str = "solved",
     iterations: int = 0,
     rows: Rows | None = None,
-    tau: np.ndarray | None = None,
 ) -> Solution:
-    """A Solution from the decision vector x = [qdd; tau; lambda], or from `tau` and a
-    function computing x on first access (diagnostics a controller may never read);
-    warns if `solver` ignores the stack's constraints (`warn_ignored_constraints`)."""
+    """A Solution from the decision vector x = [qdd; tau; lambda]; warns if `solver`
+    ignores the stack's constraints (`warn_ignored_constraints`)."""
     if stack.constraints and solver in IGNORES_CONSTRAINTS:
         warn_ignored_constraints(solver, stack)
-    if tau is None:
-        nv = state.nv
-        tau = x[nv : nv + state.na]
+    nv = state.nv
+    tau = x[nv : nv + state.na]
     return Solution(
         tau, status, 0.0, solver, iterations, x, equations, rows, tuple(stack.constraints), state
     )

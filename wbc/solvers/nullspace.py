@@ -21,7 +21,7 @@ constrained inverse inertia Gamma M_a^-1 Gamma^T (`wbc.reduced`), which is the r
 law J_a = J Gamma, M_a expressed without a basis, and the torque is completed by the
 eq. (27) distribution with the stack's torque tasks (W, tau_d; W = I without one).
 The returned qdd and contact forces are those the torques produce (forward dynamics,
-computed on first access: a controller that reads only tau does not pay for them).
+in the same kernel call).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import numpy as np
 from wbc import compiled
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.model import State
-from wbc.reduced import contact_dynamics, forward_dynamics
+from wbc.reduced import contact_dynamics
 from wbc.solvers.base import (
     KernelTables,
     Solution,
@@ -67,17 +67,12 @@ class NullspaceProjection(Solver):
         eqs = stack.begin(state)  # the kernel fills the built-in tasks' rows
         nv = state.nv
         W, tau_d = torque_norm(eqs.torque, nv) if state.nk else (None, None)
-        tau = np.empty(nv)
+        x = np.empty(2 * nv + state.nk)
         tab = self._tables(eqs, state, W, tau_d)
-        status = self._kernel(state.buf, eqs.R, eqs.builtin, tab, self.damping, tau)
+        status = self._kernel(state.buf, eqs.R, eqs.builtin, tab, self.damping, x)
         if status:
             self._raise(status, eqs, state)
-
-        def motion() -> np.ndarray:  # qdd and lambda the torques produce, on first access
-            qdd, lam = forward_dynamics(state, tau)
-            return np.concatenate((qdd, tau, lam))
-
-        return make_solution(self.name, stack, state, eqs, motion, tau=tau)
+        return make_solution(self.name, stack, state, eqs, x)
 
     @staticmethod
     def _raise(status: int, eqs, state: State) -> None:

@@ -146,7 +146,7 @@ def test_fl_and_nullspace_ticks_equal_their_numpy_form(double: bool) -> None:
 
 
 def test_singular_stacks_raise_typed_errors() -> None:
-    s = ROBOT.update(STANDING, np.zeros(5))
+    s = ROBOT.update(STANDING, np.zeros(5), ())  # single support
     twice = Stack().add(ComTask("a", axes=(0, 2))).add(ComTask("b", axes=(0, 2)))
     twice.add(OrientationTask("t", frame="hip"))
     rows = r"a \(2\) \+ b \(2\) \+ t \(1\)"

@@ -27,7 +27,7 @@ def random_state() -> tuple[np.ndarray, np.ndarray]:
 
 def test_state_matches_pinocchio() -> None:
     q, v = random_state()
-    s = ROBOT.update(q, v)
+    s = ROBOT.update(q, v, ())  # single support: no active contact
     d = MODEL.createData()
     np.testing.assert_allclose(s.M, pin.crba(MODEL, d, q), atol=1e-12)
     np.testing.assert_allclose(s.M, s.M.T, atol=0)
@@ -106,7 +106,7 @@ def test_unknown_names_list_the_available_ones() -> None:
     assert "hip" in err.value.available and "nose" in str(err.value)
     with pytest.raises(UnknownNameError, match="swing_foot"):
         ROBOT.update(*random_state(), contacts=("left_hand",))
-    s = ROBOT.update(*random_state())
+    s = ROBOT.update(*random_state(), contacts=())
     with pytest.raises(UnknownNameError, match="trunk_tip"):
         s.frame("knee")
     with pytest.raises(UnknownNameError):

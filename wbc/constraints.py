@@ -9,9 +9,12 @@ constraint on (qdd, lambda) although its force is not a decision variable.
 Types (registered for `Stack.from_dict` under the names in brackets):
 
 * `TorqueLimit` [torque_limit]: lower <= tau <= upper.
-* `NormalForce` [normal_force]: f_n >= min_force on each contact (unilateral contact).
-* `FrictionCone` [friction_cone]: |f_t| <= mu f_n per tangential axis; in 3-D the
-  inscribed pyramid |f_x|, |f_y| <= (mu / sqrt 2) f_n.
+* `NormalForce` [normal_force]: f_n >= min_force on each contact (unilateral contact);
+  on a surface contact (`wbc.contacts`) each corner's f_n >= 0 (the CoP on the sole)
+  and the total f_min <= sum f_n <= f_max.
+* `FrictionCone` [friction_cone]: |f_t| <= mu' f_n per tangential axis (a surface
+  contact: at each corner); in 3-D mu' = mu / sqrt 2 (the inscribed pyramid, inside
+  the Coulomb cone: the default) or mu (the circumscribed one, TSID's), by `pyramid`.
 * `CopLimit` [cop_limit]: |tau_joint| <= (L / 2) f_n, the centre of pressure of a foot
   of length L centred under its ankle joint stays on the sole (for a massless foot
   the ground moment about the ankle equals the ankle torque).
@@ -35,6 +38,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from wbc import checks
+from wbc.contacts import SurfaceContact
 from wbc.exceptions import InvalidParameterError, UnknownNameError
 from wbc.model import Contact, State
 from wbc.registry import TypeRegistry
@@ -179,6 +183,10 @@ class TorqueLimit(Constraint):
 class ContactConstraint(Constraint, ABC):
     """Rows per contact, from `force_rows`; `contacts` None = every contact with a force.
 
+    A surface contact (`wbc.contacts.SurfaceContact`) is one contact here: its rows come
+    from `surface_rows`, over its 12 corner forces (by default `force_rows` of each
+    corner; the built-in constraints bound the whole contact, see each one).
+
     Args:
         contacts: contact frames it applies to (active or base); a named contact that
             is not active at a tick has no force and no rows then.
@@ -190,29 +198,58 @@ class ContactConstraint(Constraint, ABC):
             contacts = (contacts,)
         self.contacts = None if contacts is None else checks.names("contacts", contacts)
 
-    def _applies_to(self, state: State) -> list[Contact]:
-        present = {c.frame: c for c in state.contacts}
+    def _applies_to(self, state: State) -> list[Contact | SurfaceContact]:
+        cs = state.contact_set
+        present: dict[str, Contact | SurfaceContact] = {c.frame: c for c in cs.active}
+        for c in state.contacts:  # the corners of surface contacts by name too
+            present.setdefault(c.frame, c)
         if state.base_contact is not None:
             present[state.base_contact.frame] = state.base_contact
         if self.contacts is None:
-            return list(present.values())
-        known = state.contact_set.known
+            return [c for c in [*cs.active, state.base_contact] if c is not None]
+        known = cs.known
         for name in self.contacts:
             if name not in known:
                 raise UnknownNameError("contact", name, sorted(known))
         return [present[n] for n in self.contacts if n in present]
 
     def affine(self, state: State) -> list[AffineRows]:
-        return [self.force_rows(c, state) for c in self._applies_to(state)]
+        return [
+            self.surface_rows(c, state) if isinstance(c, SurfaceContact)
+            else self.force_rows(c, state)
+            for c in self._applies_to(state)
+        ]  # fmt: skip
 
     @abstractmethod
     def force_rows(self, contact: Contact, state: State) -> AffineRows:
-        """The rows of one contact (constant for a given layout of x)."""
+        """The rows of one point contact (constant for a given layout of x)."""
+
+    def surface_rows(self, contact: SurfaceContact, state: State) -> AffineRows:
+        """The rows of a surface contact over its corner forces (12,): `force_rows` of
+        each corner, side by side."""
+        blocks = [self.force_rows(c, state) for c in state.robot._corners[contact.frame]]
+        m = sum(b.lo.shape[0] for b in blocks)
+        K = np.zeros((m, contact.dim))
+        row = 0
+        for i, b in enumerate(blocks):
+            K[row : row + b.lo.shape[0], 3 * i : 3 * i + 3] = b.K
+            row += b.lo.shape[0]
+        if any(b.D is not None for b in blocks):
+            raise InvalidParameterError(
+                f"{self.name}: rows over x are not defined per corner of {contact.frame!r}"
+            )
+        lo = np.concatenate([b.lo for b in blocks])
+        hi = np.concatenate([b.hi for b in blocks])
+        return AffineRows(contact.frame, K, None, lo, hi)
 
 
 @register_constraint("normal_force")
 class NormalForce(ContactConstraint):
     """Unilateral contact: f_n >= min_force [N] on each contact.
+
+    On a surface contact: every corner's f_n >= 0, which keeps the centre of pressure on
+    the sole (`wbc.contacts`), and the whole contact's max(min_force, f_min) <= sum f_n
+    <= f_max (the contact's own bounds; min_force applies to the sum, not per corner).
 
     Args:
         min_force: minimum normal force [N] (>= 0).
@@ -234,14 +271,43 @@ class NormalForce(ContactConstraint):
         K[0, contact.normal_index] = 1.0
         return AffineRows(contact.frame, K, None, np.array([self.min_force]), np.array([np.inf]))
 
+    def surface_rows(self, contact: SurfaceContact, state: State) -> AffineRows:
+        # rows 0-3: corner i's f_n >= 0; row 4: f_min' <= sum of the corners' f_n <= f_max
+        K = np.zeros((5, contact.dim))
+        for i in range(4):
+            K[i, 3 * i + contact.normal_axis] = 1.0
+            K[4, 3 * i + contact.normal_axis] = 1.0
+        f_max = np.inf if contact.f_max is None else contact.f_max
+        f_min = max(self.min_force, contact.f_min)
+        if f_min > f_max:
+            raise InvalidParameterError(
+                f"{self.name}: min_force {self.min_force!r} exceeds f_max {f_max!r} [N] of "
+                f"the surface contact {contact.frame!r}"
+            )
+        lo = np.array([0.0, 0.0, 0.0, 0.0, f_min])
+        return AffineRows(contact.frame, K, None, lo, np.array([np.inf] * 4 + [f_max]))
+
+
+#: the friction pyramids of `FrictionCone` in 3-D
+PYRAMIDS = ("inscribed", "circumscribed")
+
 
 @register_constraint("friction_cone")
 class FrictionCone(ContactConstraint):
-    """Linearized Coulomb cone: -mu f_n <= f_t <= mu f_n per tangential axis.
+    """Linearized Coulomb cone: -mu' f_n <= f_t <= mu' f_n per tangential axis.
+
+    With one tangential axis (a planar contact) mu' = mu, exact. With two (3-D) the cone
+    |f_t| <= mu f_n is replaced by a pyramid: `pyramid="inscribed"` (default) mu' =
+    mu / sqrt(2), the largest one inside the cone (every force it allows is inside the
+    cone: |f_t| <= sqrt(2) mu' f_n = mu f_n); "circumscribed" mu' = mu, the smallest
+    one containing the cone (TSID's Contact6d), which allows |f_t| up to sqrt(2) mu f_n
+    along a diagonal. A surface contact gets the pyramid at each of its corners, so
+    its net force lies in the same pyramid (`wbc.contacts`).
 
     Args:
-        mu: friction coefficient; None uses each contact's own `Contact.mu`.
+        mu: friction coefficient; None uses each contact's own `mu`.
         contacts: contact frames it applies to; None = all (active and base).
+        pyramid: "inscribed" or "circumscribed" (3-D contacts only).
     """
 
     def __init__(
@@ -249,16 +315,18 @@ class FrictionCone(ContactConstraint):
         mu: float | None = None,
         contacts: Sequence[str] | None = None,
         name: str | None = None,
+        pyramid: str = "inscribed",
     ) -> None:
         super().__init__(contacts, name)
         self.mu = None if mu is None else checks.nonnegative("mu", mu)
+        self.pyramid = checks.choice("friction pyramid", pyramid, PYRAMIDS)
         self._freeze()
 
     def force_rows(self, contact: Contact, state: State) -> AffineRows:
         tangents = contact.tangent_indices
         mu = contact.mu if self.mu is None else self.mu
-        if len(tangents) == 2:
-            mu = mu / np.sqrt(2.0)  # inscribed pyramid
+        if len(tangents) == 2 and self.pyramid == "inscribed":
+            mu = mu / np.sqrt(2.0)
         # f_t - mu f_n <= 0 and -f_t - mu f_n <= 0
         K = np.zeros((2 * len(tangents), contact.dim))
         for i, t in enumerate(tangents):
@@ -300,6 +368,13 @@ class CopLimit(ContactConstraint):
                 )
             return [state.base_contact]
         return super()._applies_to(state)
+
+    def surface_rows(self, contact: SurfaceContact, state: State) -> AffineRows:
+        raise InvalidParameterError(
+            f"{self.name}: {contact.frame!r} is a surface contact, whose centre of pressure "
+            "its corner forces keep on the sole (NormalForce); CopLimit is the sagittal "
+            "limit of a point foot"
+        )
 
     def force_rows(self, contact: Contact, state: State) -> AffineRows:
         if self.joint >= state.na:

@@ -22,6 +22,14 @@ restricted to the base contact's axes (F_i: the active contacts' forces in world
 The core knows no robot: frames and contacts are named by the user. A floating base
 only changes `actuation` (S = [0; I]) and forbids a base contact; the QP solvers take
 S as given (tests/test_floating_base.py: pinocchio's sample humanoid).
+
+Contacts are declared once, on the RobotModel: point contacts (`Contact`) and surface
+contacts (`wbc.contacts.SurfaceContact`, a rectangular sole whose four corners the
+model adds to its pinocchio model and activates as four 3-D point contacts). Which of
+them are active is said per tick: `update(q, v)` (contacts=None) activates every
+declared contact, `update(q, v, contacts=())` none (flight), and a sequence of names
+those contacts. So a robot that declares its feet stands on them unless told
+otherwise; it never falls freely by omission.
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from wbc import checks, compiled
+from wbc.contacts import SurfaceContact
 from wbc.exceptions import InvalidParameterError, UnknownNameError, WbcError
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -136,15 +145,30 @@ class FrameState:
 
 class ContactSet:
     """What depends only on which contacts are active (built once per set, then cached):
-    the stacking of Jc and lambda, and the constant parts of the contacts' force maps."""
+    the stacking of Jc and lambda, and the constant parts of the contacts' force maps.
 
-    __slots__ = ("base_A0", "base_mg", "base_sel", "contacts", "k", "kernel_table", "known")
-    __slots__ += ("maps", "names", "offsets", "selectors", "single")
+    Attributes:
+        active: the active contacts as declared (point and surface contacts).
+        contacts: the active point contacts in stacking order, a surface contact's four
+            corners in its place; names: their frames; offsets: their lambda slices.
+        surfaces: per active surface contact, (the contact, its 12 corner forces' slice
+            of lambda).
+        known: every contact name a constraint may refer to (declared, corners, base).
+    """
 
-    def __init__(self, model: RobotModel, contacts: tuple[Contact, ...]) -> None:
+    __slots__ = ("active", "base_A0", "base_mg", "base_sel", "contacts", "k", "kernel_table")
+    __slots__ += ("known", "maps", "names", "offsets", "selectors", "single", "surfaces")
+
+    def __init__(self, model: RobotModel, contacts: tuple[Contact | SurfaceContact, ...]) -> None:
         base = model.base_contact
+        self.active = contacts
+        points: list[Contact] = []
+        for c in contacts:
+            points += model._corners[c.frame] if isinstance(c, SurfaceContact) else [c]
+        corners = [name for pts in model._corners.values() for name in (p.frame for p in pts)]
+        self.known = frozenset([*model.contacts, *corners, *([base.frame] if base else [])])
+        contacts = tuple(points)
         self.contacts = contacts
-        self.known = frozenset([*model.contacts, *([base.frame] if base else [])])
         self.names = tuple(c.frame for c in contacts)
         self.selectors = tuple(axis_selector(c.axes) for c in contacts)
         offs = np.cumsum([0, *(c.dim for c in contacts)])
@@ -152,6 +176,11 @@ class ContactSet:
             c.frame: slice(int(a), int(b))
             for c, a, b in zip(contacts, offs, offs[1:], strict=False)
         }
+        self.surfaces: dict[str, tuple[SurfaceContact, slice]] = {}
+        for c in self.active:
+            if isinstance(c, SurfaceContact):
+                first, last = (self.offsets[p.frame] for p in model._corners[c.frame][::3])
+                self.surfaces[c.frame] = (c, slice(first.start, last.stop))
         self.k = int(offs[-1])
         self.single = len(contacts) == 1
         # for `wbc.kernels.contacts.contact_rows`: (frame offset, dim, axes) per contact
@@ -160,13 +189,16 @@ class ContactSet:
             row[: 2 + c.dim] = (model.layout.frames[c.frame], c.dim, *c.axes)
         nv, na = model.nv, model.actuation.shape[1]
         nx = nv + na + self.k
-        # Active contacts: F = lambda block, a constant selection.
+        # Active contacts: F = lambda block, a constant selection (a surface contact's:
+        # its 12 corner forces).
         self.maps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        for c in contacts:
-            sl = self.offsets[c.frame]
-            A = np.zeros((c.dim, nx))
-            A[:, nv + na + sl.start : nv + na + sl.stop] = np.eye(c.dim)
-            self.maps[c.frame] = (checks.readonly(A), checks.readonly(np.zeros(c.dim)))
+        blocks = [(c.frame, self.offsets[c.frame]) for c in contacts]
+        blocks += [(name, sl) for name, (_, sl) in self.surfaces.items()]
+        for name, sl in blocks:
+            dim = sl.stop - sl.start
+            A = np.zeros((dim, nx))
+            A[:, nv + na + sl.start : nv + na + sl.stop] = np.eye(dim)
+            self.maps[name] = (checks.readonly(A), checks.readonly(np.zeros(dim)))
         # Base: F = m J_com qdd + m (Jcom_dot v - g) - E lambda on its axes, with E
         # mapping lambda onto the base axes; all but the J_com and drift terms constant.
         self.base_A0 = self.base_sel = self.base_mg = None
@@ -411,8 +443,10 @@ class State:
 
     @property
     def contact_names(self) -> tuple[str, ...]:
-        """Names of the contacts with a force: the active ones, then the base contact."""
-        names = self.contact_set.names
+        """Names of the contacts with a force: the active ones (point contacts, and the
+        corners of the active surface contacts), then the base contact."""
+        cs = self.contact_set
+        names = (*cs.names, *cs.surfaces)
         base = self.robot.base_contact
         return names if base is None else (*names, base.frame)
 
@@ -420,21 +454,30 @@ class State:
         """The force of contact `name` as an affine function of x: F = A x + b.
 
         Args:
-            name: an active contact's frame, or the base contact's frame.
+            name: an active contact's frame (a point contact, a surface contact or one
+                of its corners), or the base contact's frame.
 
         Returns:
             (A (dim, nx), b (dim,)): world-frame force on the robot along the contact's
             axes [N]. For the base contact this is the momentum balance of the module
-            docstring; for an active contact A selects its lambda block and b = 0.
+            docstring; for an active contact A selects its lambda block and b = 0 (a
+            surface contact's: its four corner forces, dim 12).
         """
         return self.memo("force:" + name, lambda s: _force_map(s, name))
 
     def contact_forces(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        """Every contact's force [N] (active contacts, then the base) at x."""
+        """Every contact's force [N] on the robot, world axes (active contacts, then the
+        base) at x: a point contact's along its axes, a surface contact's net force (3,),
+        the sum of its corner forces (its wrench: `wbc.contacts.wrenches`)."""
         forces: dict[str, np.ndarray] = {}
         lam = x[self.nv + self.na :]
-        for name, sl in self.contact_set.offsets.items():
-            forces[name] = lam[sl]
+        cs = self.contact_set
+        corners = self.robot._corner_names
+        for name, sl in cs.offsets.items():
+            if name not in corners:
+                forces[name] = lam[sl]
+        for name, (_, sl) in cs.surfaces.items():
+            forces[name] = lam[sl].reshape(4, 3).sum(axis=0)
         if self.base_contact is not None:
             A, b = self.force_map(self.base_contact.frame)
             forces[self.base_contact.frame] = A @ x + b
@@ -469,30 +512,42 @@ class RobotModel:
     """A pinocchio model plus the frames and contacts the controller tracks.
 
     Args:
-        model: a pinocchio Model.
+        model: a pinocchio Model. With surface contacts, `RobotModel.model` is a copy of
+            it with each sole's four corner frames added (OP_FRAME children of the
+            contact frame at (+-length/2, +-width/2, 0) in it, no inertia; their names
+            `SurfaceContact.corner_frames`); the model passed in is left unchanged.
         frames: names of frames whose kinematics every `State` carries.
-        contacts: contacts that can be activated by name in `update`.
+        contacts: the robot's contacts (`Contact` points, `SurfaceContact` soles),
+            active in `update` unless it names others (module docstring).
         base_contact: the contact through the fixed base (its frame must be fixed to
             the universe), whose reaction is the momentum balance (module docstring);
             None if the robot does not stand on its base.
         actuation: S (nv, na), generalized actuator forces S tau: the identity (full
             actuation, the default; then na == nv means S = I) or na < nv columns.
+
+    A frame that the model does not have raises UnknownNameError listing close matches.
     """
 
     def __init__(
         self,
         model: pin.Model,
         frames: Sequence[str] = (),
-        contacts: Sequence[Contact] = (),
+        contacts: Sequence[Contact | SurfaceContact] = (),
         base_contact: Contact | None = None,
         actuation: np.ndarray | None = None,
     ) -> None:
-        self.model = model
-        self.data = model.createData()
-        self.nq, self.nv = model.nq, model.nv
-        self.mass = float(pin.computeTotalMass(model))
-        self.gravity = checks.readonly(np.array(model.gravity.linear, dtype=float))
-        self.contacts = {c.frame: c for c in contacts}
+        if isinstance(contacts, Contact | SurfaceContact | str):
+            contacts = (contacts,)  # type: ignore[assignment]
+        for c in contacts:
+            if not isinstance(c, Contact | SurfaceContact):
+                raise InvalidParameterError(
+                    f"contacts must be Contact or SurfaceContact objects, got {c!r}"
+                )
+        if base_contact is not None and not isinstance(base_contact, Contact):
+            raise InvalidParameterError(
+                f"base_contact must be a (point) Contact, got {base_contact!r}"
+            )
+        self.contacts: dict[str, Contact | SurfaceContact] = {c.frame: c for c in contacts}
         if len(self.contacts) != len(contacts):
             raise InvalidParameterError(f"contact frames must be distinct, got {contacts}")
         available = [f.name for f in model.frames]
@@ -500,6 +555,19 @@ class RobotModel:
         for name in [*names, *([base_contact.frame] if base_contact else [])]:
             if not model.existFrame(name):
                 raise UnknownNameError("frame", name, available)
+        surfaces = [c for c in contacts if isinstance(c, SurfaceContact)]
+        if surfaces:
+            model = _with_corners(model, surfaces)
+        #: per surface contact, the four point contacts of its corners
+        self._corners: dict[str, tuple[Contact, ...]] = {
+            c.frame: c.corner_contacts() for c in surfaces
+        }
+        self._corner_names = frozenset(p.frame for pts in self._corners.values() for p in pts)
+        self.model = model
+        self.data = model.createData()
+        self.nq, self.nv = model.nq, model.nv
+        self.mass = float(pin.computeTotalMass(model))
+        self.gravity = checks.readonly(np.array(model.gravity.linear, dtype=float))
         if base_contact is not None:
             if model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer":
                 raise InvalidParameterError("a floating-base model cannot have a base_contact")
@@ -512,6 +580,7 @@ class RobotModel:
                     f"{base_contact.frame!r} cannot be both the base contact and a contact"
                 )
         self.base_contact = base_contact
+        names += [p.frame for c in surfaces for p in self._corners[c.frame]]
         self.frame_names = tuple(names)
         self._frame_ids = tuple(model.getFrameId(n) for n in names)
         if actuation is None:
@@ -534,6 +603,9 @@ class RobotModel:
         self._q_shape, self._v_shape = (self.nq,), (self.nv,)
         self._last_contacts: tuple = (None, None)  # (names as passed, their ContactSet)
         self._gather_table = _gather_table(model, self.data, self._frame_ids)
+        #: the ContactSet of `update(contacts=None)`: every declared contact
+        self._declared = self.contact_set(tuple(self.contacts))
+        self._rigid = _rigid_table(self.layout, surfaces) if surfaces else None
 
     def _contact_set(self, names: Sequence[str]) -> ContactSet:
         cs = self.contact_set(names)
@@ -541,8 +613,11 @@ class RobotModel:
             self._last_contacts = (names, cs)
         return cs
 
-    def contact_set(self, names: Sequence[str]) -> ContactSet:
-        """The cached description of the active contacts `names` (validated once)."""
+    def contact_set(self, names: Sequence[str] | None) -> ContactSet:
+        """The cached description of the active contacts `names` (validated once; None:
+        every declared contact)."""
+        if names is None:
+            names = tuple(self.contacts)
         try:
             key = tuple(names)
             cs = self._contact_sets.get(key)
@@ -571,7 +646,7 @@ class RobotModel:
         self,
         q: np.ndarray,
         v: np.ndarray,
-        contacts: Sequence[str] = (),
+        contacts: Sequence[str] | None = None,
         t: float = 0.0,
         info: dict | None = None,
     ) -> State:
@@ -579,7 +654,8 @@ class RobotModel:
 
         Args:
             q: configuration (nq,); v: velocity (nv,) (finite, else InvalidParameterError).
-            contacts: names of the active contacts (frames given at construction).
+            contacts: names of the active contacts (declared at construction); None (the
+                default): every declared contact; () none (flight).
             t: time [s], carried for time-dependent tasks.
             info: free-form data passed to tasks (e.g. gait phase).
         """
@@ -588,13 +664,18 @@ class RobotModel:
             q = self._vector("q", q, self.nq)
         if type(v) is not np.ndarray or v.dtype is not _F64 or v.shape != self._v_shape:
             v = self._vector("v", v, self.nv)
-        last = self._last_contacts
-        cs = last[1] if contacts is last[0] else self._contact_set(contacts)
+        if contacts is None:
+            cs = self._declared
+        else:
+            last = self._last_contacts
+            cs = last[1] if contacts is last[0] else self._contact_set(contacts)
         # One sweep: M, nle, g, joint placements, Jacobians, velocities, CoM, and data.a
         # at qdd = 0; the kernel copies them and completes the frames and Jcom_dot v.
         pin.computeAllTerms(self.model, self.data, q, v)
         buf = np.empty(self.layout.size)
         hh = self._gather(buf, q, v, self._gather_table[0])
+        if self._rigid is not None:
+            _rigid_corners(buf, v, *self._rigid)
         # nle = C(q, v) v + g(q) is NaN or inf when an entry of q or v is (or overflows)
         if not math.isfinite(hh):
             checks.array("q", q, (self.nq,))
@@ -603,6 +684,62 @@ class RobotModel:
         if type(t) is not float or not math.isfinite(t):
             t = checks.finite("t", t)
         return State(t, buf, self, cs, None if info is None else dict(info))
+
+
+def _rigid_table(layout: StateLayout, surfaces: Sequence[SurfaceContact]) -> tuple:
+    """Indices into a State buffer for `_rigid_corners`: per surface contact, its frame's
+    angular Jacobian rows (3, nv) and position (3,), and its corners' positions and
+    linear drifts (4, 3)."""
+    nv = layout.nv
+    ang, pos, corner_pos, corner_drift = [], [], [], []
+    for c in surfaces:
+        o = layout.frames[c.frame]
+        ang.append(o + 12 + 3 * nv + np.arange(3 * nv).reshape(3, nv))
+        pos.append(o + np.arange(3))
+        offs = [layout.frames[n] for n in c.corner_frames]
+        corner_pos.append([oc + np.arange(3) for oc in offs])
+        corner_drift.append([oc + 12 + 6 * nv + np.arange(3) for oc in offs])
+    return tuple(np.array(a, dtype=np.int64) for a in (ang, pos, corner_pos, corner_drift))
+
+
+def _rigid_corners(buf: np.ndarray, v: np.ndarray, ang: np.ndarray, pos: np.ndarray,
+                   corner_pos: np.ndarray, corner_drift: np.ndarray) -> None:  # fmt: skip
+    """Each corner's drift less its centripetal term: d_i = d_o + alpha_o x r_i, where
+    the classical acceleration at qdd = 0 is d_o + alpha_o x r_i + w x (w x r_i) (w the
+    sole's angular velocity, r_i = p_i - p_o). With it the four corner constraints
+    J_i qdd + d_i = 0 say exactly that the sole's 6-D acceleration (its origin's
+    classical acceleration and its angular acceleration) is zero (TSID's Contact6d
+    holds the frame's acceleration): consistent equalities of rank 6. The true corner
+    accelerations then differ from zero by w x (w x r_i) = w (w . r_i) - r_i |w|^2,
+    second order in the sole's (small, in contact) rotation rate; the raw drifts make
+    the 12 rows inconsistent by as much (2e-2 m/s^2 at |w| = 0.43 rad/s on Talos),
+    which the QP cannot meet."""
+    w = buf[ang].dot(v)  # (S, 3)
+    r = buf[corner_pos] - buf[pos][:, None, :]  # (S, 4, 3)
+    wr = np.einsum("sci,si->sc", r, w)
+    buf[corner_drift] -= wr[:, :, None] * w[:, None, :] - r * (w * w).sum(1)[:, None, None]
+
+
+def _with_corners(model: pin.Model, surfaces: Sequence[SurfaceContact]) -> pin.Model:
+    """A copy of `model` with each surface contact's corner frames added: OP_FRAME
+    children of the contact frame (same parent joint, placement oMf * (I, p_i)), no
+    inertia. A corner name the model already has is refused."""
+    model = pin.Model(model)
+    for c in surfaces:
+        fid = model.getFrameId(c.frame)
+        parent = model.frames[fid]
+        for name, p in zip(c.corner_frames, c.points, strict=True):
+            if model.existFrame(name):
+                raise InvalidParameterError(
+                    f"surface contact {c.frame!r}: the model already has a frame {name!r}"
+                    " (the name of one of its corners)"
+                )
+            placement = parent.placement * pin.SE3(np.eye(3), p)
+            model.addFrame(
+                pin.Frame(name, parent.parentJoint, fid, placement, pin.FrameType.OP_FRAME),
+                False,
+            )
+    return model
 
 
 def _gather_table(model: pin.Model, data: pin.Data, frame_ids: Sequence[int]) -> tuple:

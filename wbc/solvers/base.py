@@ -25,6 +25,7 @@ from scipy.linalg import lapack
 
 from wbc import checks
 from wbc.constraints import Constraint, Rows, stack_rows, violation
+from wbc.contacts import Wrench, wrenches
 from wbc.exceptions import ConstraintIgnoredWarning, NoSolutionFound, SingularStackError
 from wbc.kernels import memory
 from wbc.model import State
@@ -33,6 +34,7 @@ from wbc.stack import Stack, StackEquations
 from wbc.task import TaskEquation
 
 T = TypeVar("T", bound=type)
+
 
 @dataclass(slots=True, eq=False)
 class Solution:
@@ -43,8 +45,12 @@ class Solution:
         qdd: joint accelerations (nv,) [rad/s^2] (for `nullspace`, those the torques
             produce with the contacts, by forward dynamics).
         forces: contact forces [N] by contact frame, world axes along each contact's
-            axes: the active contacts' lambda and the base reaction (computed on first
-            access, like residuals and violation).
+            axes: the active contacts' lambda (a surface contact's net force (3,), the
+            sum of its corners') and the base reaction (computed on first access, like
+            residuals, wrenches and violation).
+        wrenches: per active surface contact, its `wbc.contacts.Wrench` in the contact
+            frame: force (3,) [N], torque (3,) about the frame's origin [N m], centre
+            of pressure (2,) [m].
         status: "solved" or the backend's status.
         solve_time: wall time of `solve` [s] (tasks + solver, not the model update).
         solver: the solver's name; iterations: QP iterations (0 for fl, nullspace).
@@ -63,6 +69,7 @@ class Solution:
     _state: State = field(repr=False)
     _residuals: dict[str, np.ndarray] | None = field(default=None, repr=False)
     _forces: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    _wrenches: dict[str, Wrench] | None = field(default=None, repr=False)
 
     @property
     def x(self) -> np.ndarray:
@@ -80,6 +87,13 @@ class Solution:
         if self._forces is None:
             self._forces = self._state.contact_forces(self.x)
         return self._forces
+
+    @property
+    def wrenches(self) -> dict[str, Wrench]:
+        """Wrench (force, torque, CoP) of each active surface contact in its frame."""
+        if self._wrenches is None:
+            self._wrenches = wrenches(self._state, self.x)
+        return self._wrenches
 
     @property
     def residuals(self) -> dict[str, np.ndarray]:

@@ -94,9 +94,11 @@ def test_full_form_equals_the_pre_rewrite_builder(phase: str) -> None:
 
 
 def test_full_form_on_a_floating_base() -> None:
+    """The oracle predates the contact-force term: it is left out here (tested in
+    tests/test_surface_contact.py)."""
     for mu in (0.8, 0.3):
         stack, state = humanoid_case(mu)
-        solver = get_solver("wqp", backend="proxqp")
+        solver = get_solver("wqp", backend="proxqp", force_regularization=0.0)
         assert_same_problem(full_problem(solver, stack, state), O.wqp_problem(stack, state))
 
 
@@ -217,9 +219,11 @@ def test_floating_base_reduced_form_is_exact(name: str) -> None:
     no unique solution in float64 (reduced Hessian condition ~1e16, the 1e-10
     regularization alone): they go to the ProxQP fallback, its last level (the torque
     task) decides x. hqp with mu = 0.3 is left out: its locked hand task is degenerate
-    (the float routes agree with each other, 3e-10 from the exact hand residual)."""
+    (the float routes agree with each other, 3e-10 from the exact hand residual). The
+    oracle predates the contact-force term, which is left out here (with it, the levels
+    are strictly convex: tests/test_surface_contact.py)."""
     stack, state = humanoid_case(0.8)
-    sol = get_solver(name).solve(stack, state)
+    sol = get_solver(name, force_regularization=0.0).solve(stack, state)
     if name == "wqp":
         ref, routes = O.exact_hp_wqp(stack, state, sol.x)
     else:
@@ -314,7 +318,9 @@ def test_infeasible_problem_names_both_solvers() -> None:
         with pytest.raises(NoSolutionFound) as err:
             get_solver(name).solve(stack, state)
         msg = str(err.value)
-        assert msg.startswith("daqp: INFEASIBLE (-1); proxqp:"), msg
+        where = "the QP" if name == "wqp" else "level 0 of 1 (tasks: com)"
+        assert msg.startswith(f"{name}: {where} has no solution (daqp: INFEASIBLE (-1); proxqp:")
+        assert "Other QP backends to try" in msg and "backend='proxqp'" in msg
         p = err.value.problem
         assert isinstance(p, QpProblem) and p.H.shape == (state.nx, state.nx)
         assert p.C.shape[0] == 6 and err.value.status.startswith("PROXQP")

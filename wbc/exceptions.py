@@ -59,9 +59,30 @@ class NoSolutionFound(WbcError):
         status: the backend's status string.
     """
 
-    def __init__(self, message: str, problem: Any = None, status: str = "unknown"):
+    def __init__(self, message: str, problem: Any = None, status: str = "unknown", x: Any = None):
         super().__init__(message)
-        self.problem, self.status = problem, status
+        self.problem, self.status, self.x = problem, status, x
+
+
+class InfeasibleLevelError(NoSolutionFound):
+    """A level of `hqp` (or the one QP of `wqp`) has no solution: the message names the
+    level and its tasks, the rows violated at the closest point the backend found, and
+    the other QP backends to try.
+
+    Attributes:
+        level: the level's index (0 = highest priority); tasks: its task names.
+        violated: (row label, violation) pairs, largest first: constraint rows as
+            "name[contact: row j]", and "dynamics", "contacts", "locks of levels ...".
+        backends: the other backend names; x: the closest point found (or None).
+    """
+
+    def __init__(
+        self, message: str, problem: Any = None, status: str = "unknown", level: int = 0,
+        tasks: Any = (), violated: Any = (), backends: Any = (), x: Any = None,
+    ):  # fmt: skip
+        super().__init__(message, problem, status, x)
+        self.level, self.tasks = level, list(tasks)
+        self.violated, self.backends = list(violated), list(backends)
 
 
 class IKError(WbcError):

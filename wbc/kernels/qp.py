@@ -97,7 +97,10 @@ A_JROW, A_DROW, A_JCS, A_DRS = 66, 67, 68, 69  # per contact row: offsets in buf
 T_ZID = 70  # 1 while Z = I and y0 = 0 (no equality to eliminate yet)
 T_OV, A_VV = 71, 72  # offset of v in buf; v's copy
 T_CE, T_CBIAS, T_CAFF, T_CVD = 73, 74, 75, 76  # columns of e, bias, a_ff, v_d in R (- nv)
-TABLE_SIZE = 77
+# the contact-force term (`_force_cost`): its mode (FORCE_*), Hl (k, k), gl (k,), the
+# weights w (k,) and references lambda_ref (k,) per force component
+T_FREG, A_HL, A_GL, A_WL, A_LREF = 77, 78, 79, 80, 81
+TABLE_SIZE = 82
 # float parameters (the array at A_PAR)
 P_EPSQ, P_EPST, P_EPSL, P_RHO, P_MASS = 0, 1, 2, 3, 4
 P_RANK, P_CONV, P_FEAS, P_PTOL = 5, 6, 7, 8
@@ -110,6 +113,9 @@ ACTIVE, LOWER = 1, 2
 EXTERNAL = 99
 
 OK, SINGULAR_CONTACTS, INCONSISTENT, NOT_CONVEX, FIXED_ROW_VIOLATED = 0, 2, 3, 4, 5
+#: the contact-force term's modes (T_FREG): none; on every force component (P = I); on
+#: the internal forces only (P = projector onto null(U^T Jc^T), under-actuation)
+FORCE_NONE, FORCE_ALL, FORCE_INTERNAL = 0, 1, 2
 
 
 # ---------------------------------------------------------------- memory
@@ -513,6 +519,79 @@ def _eliminate(tab, par, E, e, neq, ny, Z, y0):  # pragma: no cover - compiled i
 
 
 @numba.njit
+def _force_cost(tab, Jc, k, nv, na, par):  # pragma: no cover - compiled into the kernels
+    """The contact-force term 1/2 (lambda - lambda_ref)^T Hl (lambda - lambda_ref) as
+    Hl (k, k) and gl = -Hl lambda_ref, with Hl = P W P, W = diag(w) (`wbc.solvers.wqp`):
+    P = I (FORCE_ALL), or (FORCE_INTERNAL) the orthogonal projector onto null(U^T Jc^T),
+    the contact forces that exert no generalized force on the unactuated coordinates
+    (U spans the complement of range(S)): their split is all the term decides, so it
+    never changes the accelerations the tasks can reach. null(U^T Jc^T) = the last
+    k - r columns N of Q in the Householder QR of Jc U (k, nv - na), r its rank to
+    `rank_tol`; P W P = N (N^T W N) N^T."""
+    Hl = _m(tab[A_HL], k, k)
+    gl = _v(tab[A_GL], k)
+    w = _v(tab[A_WL], k)
+    ref = _v(tab[A_LREF], k)
+    if tab[T_FREG] == FORCE_ALL:
+        for i in range(k):
+            for j in range(k):
+                Hl[i, j] = 0.0
+            Hl[i, i] = w[i]
+            gl[i] = -w[i] * ref[i]
+        return
+    m = nv - na
+    U = _m(tab[A_U], nv, m)
+    X = np.empty((k, m))
+    big = 0.0
+    for i in range(k):
+        for c in range(m):
+            s = 0.0
+            for p in range(nv):
+                s += Jc[i, p] * U[p, c]
+            X[i, c] = s
+    for c in range(m):  # the largest row norm of U^T Jc^T
+        s = 0.0
+        for i in range(k):
+            s += X[i, c] * X[i, c]
+        big = max(big, s)
+    tol = par[P_RANK] * math.sqrt(big)
+    V = np.empty((k, max(m, 1)))
+    Q = np.empty((k, k))
+    perm = np.empty(max(m, 1), dtype=np.int64)
+    beta = np.empty(max(m, 1))
+    r = _householder(X, k, m, tol, V, Q, perm, beta)
+    n0 = k - r
+    # Y = N^T W N (n0, n0), Hl = N Y N^T
+    Y = np.empty((n0, n0))
+    for a in range(n0):
+        for b in range(a, n0):
+            s = 0.0
+            for i in range(k):
+                s += Q[i, r + a] * w[i] * Q[i, r + b]
+            Y[a, b] = s
+            Y[b, a] = s
+    NY = np.empty((k, n0))
+    for i in range(k):
+        for b in range(n0):
+            s = 0.0
+            for a in range(n0):
+                s += Q[i, r + a] * Y[a, b]
+            NY[i, b] = s
+    for i in range(k):
+        for j in range(i, k):
+            s = 0.0
+            for b in range(n0):
+                s += NY[i, b] * Q[j, r + b]
+            Hl[i, j] = s
+            Hl[j, i] = s
+    for i in range(k):
+        s = 0.0
+        for j in range(k):
+            s += Hl[i, j] * ref[j]
+        gl[i] = -s
+
+
+@numba.njit
 def _tick_reduced(tab, buf):  # pragma: no cover - compiled into the kernels
     """The reduced form's part of a tick (after `_tick`): the rows Cy, ly, uy over y and
     the elimination of the dynamics' and contacts' equalities (y0, Z)."""
@@ -649,6 +728,9 @@ def _tick(tab, buf, W, Wt, wkind):  # pragma: no cover - compiled into the kerne
         )
         if status != OK:
             return status
+    # the contact-force term (its Hl, gl in their table buffers)
+    if tab[T_FREG] != FORCE_NONE and k > 0:
+        _force_cost(tab, Jc, k, nv, na, par)
     # the full form's rows: the fixed ones, the base contact's, the generic ones
     Cx = _m(tab[A_CX], mr, nx)
     lx = _v(tab[A_LX], mr)
@@ -711,10 +793,17 @@ def tick(tab, buf, W, Wt, wkind):
 
 
 @numba.njit
-def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr):  # pragma: no cover - compiled in
+def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - compiled in
     """Hw = Z^T Hy Z = L L^T, gv = L^-1 Z^T (Hy y0 + gy); the rows Cw = Cy Z with bounds
     shifted by Cy y0, those that the equalities fix checked and dropped, the others
-    written as Cv = Cw L^-T with DAQP's infinite bounds."""
+    written as Cv = Cw L^-T with DAQP's infinite bounds.
+
+    `locked` (a level after a lock: y0 is the previous level's solution y*): each row's
+    bounds are widened to contain its value at y*, lo <= 0 <= hi in w, so that w = 0 is
+    feasible. y* was accepted by its own level, within that solve's tolerance; without
+    the widening a row that y* meets to rounding only (1e-14 outside a bound it holds
+    active) can leave the next level a feasible set too thin for DAQP, which then
+    reports it infeasible (the Panda of tests/test_hqp_levels.py at a joint limit)."""
     Lw = _m(tab[A_L], nz, nz)
     gv = _v(tab[A_GV], nz)
     zid = tab[T_ZID] != 0
@@ -792,6 +881,9 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr):  # pragma: no cover - compiled
         n0 = math.sqrt(n0)
         lo -= s0
         hi -= s0
+        if locked:
+            lo = min(lo, 0.0)
+            hi = max(hi, 0.0)
         if not math.sqrt(nw) > par[P_RANK] * n0:
             # fixed by the equalities: lo <= 0 <= hi must hold (to rounding)
             tol = par[P_FEAS] * (1.0 + n0 * ynorm)
@@ -956,6 +1048,13 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
         gy[i] = gq[i]
     for i in range(nv, ny):
         Hy[i, i] = par[P_EPSL]
+    if tab[T_FREG] != FORCE_NONE and k > 0:
+        Hl = _m(tab[A_HL], k, k)
+        gl = _v(tab[A_GL], k)
+        for i in range(k):
+            for j in range(k):
+                Hy[nv + i, nv + j] += Hl[i, j]
+            gy[nv + i] += gl[i]
     Ht = np.empty((na, na))
     gt = np.empty(na)
     dist = tab[T_DIST] != 0 and k > 0
@@ -987,7 +1086,7 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
             for p in range(na):
                 s += T[p, i] * c[p]
             gy[i] += s
-    return _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr)
+    return _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, lock)
 
 
 @numba.njit

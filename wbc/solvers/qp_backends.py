@@ -189,6 +189,7 @@ class ProxqpBackend:
             f"{info.dua_res:.3g} (tolerance {tol:.3g})",
             problem=p,
             status=status,
+            x=np.array(x),
         )
 
     def _accepted(self, info: Any) -> bool:
@@ -448,7 +449,7 @@ class DaqpBackend:
             return self.fallback.solve(("fallback", key), full)
         except NoSolutionFound as exc:
             raise NoSolutionFound(
-                f"daqp: {reason}; {exc}", problem=full.copy(), status=exc.status
+                f"daqp: {reason}; {exc}", problem=full.copy(), status=exc.status, x=exc.x
             ) from None
 
     def _solve_full(self, key: Any, p: QpProblem) -> tuple[np.ndarray, int]:

@@ -24,7 +24,7 @@ import numpy as np
 
 from wbc import checks
 from wbc.constraints import AffineRows, Constraint, ConstraintRows, Rows
-from wbc.exceptions import InvalidParameterError, SingularStackError
+from wbc.exceptions import InvalidParameterError, SingularStackError, UnknownNameError
 from wbc.kernels import qp as kq
 from wbc.kernels.rows import builtin_rows
 from wbc.model import State
@@ -135,16 +135,23 @@ class RowPlan:
         fixed: list[Rows] = []
         based: list[AffineRows] = []
         self.generic: list[Constraint] = []
+        fixed_labels: list[str] = []
+        based_labels: list[str] = []
         for c in constraints:
             blocks = c.affine(state)
             if blocks is None:
                 self.generic.append(c)
                 continue
             for blk in blocks:
+                where = "" if blk.contact is None else f"{blk.contact}: "
+                labels = [f"{c.name}[{where}row {j}]" for j in range(blk.lo.shape[0])]
                 if blk.contact is not None and blk.contact == base_name:
                     based.append(blk)
+                    based_labels += labels
                 else:
                     fixed.append(_evaluate(blk, state))
+                    fixed_labels += labels
+        self._labels = fixed_labels + based_labels
         self.mf = sum(r[0].shape[0] for r in fixed)
         self.mb = sum(b.lo.shape[0] for b in based)
         parts = fixed + [
@@ -170,6 +177,14 @@ class RowPlan:
             self.sel = np.zeros(1, dtype=np.int64)
             self.mg = np.zeros(1)
             self.A0 = np.zeros((1, max(state.nk, 1)))
+
+    def labels(self, state: State) -> list[str]:
+        """A name per row, in the rows' order: "constraint[contact: row j]" (for error
+        messages; the generic constraints' rows counted at `state`)."""
+        out = list(self._labels)
+        for c in self.generic:
+            out += [f"{c.name}[row {j}]" for j in range(c.rows(state)[0].shape[0])]
+        return out
 
     def generic_rows(self, state: State) -> Rows:
         """The rows of the constraints without `affine` at `state`."""
@@ -265,7 +280,9 @@ class Workspace:
         else:
             Sp, U = _actuation_terms(S)
             U = U if U.size else np.zeros((1, 1))
-        dist = bool(formulation.distribution and full)
+        # the distribution term needs independent contact rows: a surface contact's
+        # corners have rank 6 in 12 rows, the contact-force term chooses their forces
+        dist = bool(formulation.distribution and full and not state.contact_set.surfaces)
         eps = formulation.eps
         par = np.zeros(kq.PARAM_SIZE)
         par[kq.P_EPSQ], par[kq.P_EPST], par[kq.P_EPSL] = eps
@@ -305,6 +322,8 @@ class Workspace:
             "s2": z(max(k * na, 1)), "s3": z(ny * ny + 1), "Cg": z((max(mg, 1), nx)),
             "lg": z(max(mg, 1)), "ug": z(max(mg, 1)), "jrow": jrow, "drow": drow,
             "Jcs": z((max(k, 1), nv)), "drs": z(max(k, 1)), "vv": z(nv),
+            "Hl": z((max(k, 1), max(k, 1))), "gl": z(max(k, 1)), "wl": z(max(k, 1)),
+            "lref": z(max(k, 1)),
         }  # fmt: skip
         for name, arr in a.items():
             if not arr.flags.c_contiguous:
@@ -339,7 +358,8 @@ class Workspace:
             kq.A_ROWS: "rows", kq.A_WARM: "warm", kq.A_S1: "s1", kq.A_S2: "s2",
             kq.A_S3: "s3", kq.A_CG: "Cg", kq.A_LG: "lg", kq.A_UG: "ug",
             kq.A_JROW: "jrow", kq.A_DROW: "drow", kq.A_JCS: "Jcs", kq.A_DRS: "drs",
-            kq.A_VV: "vv",
+            kq.A_VV: "vv", kq.A_HL: "Hl", kq.A_GL: "gl", kq.A_WL: "wl",
+            kq.A_LREF: "lref",
         }  # fmt: skip
         for i, name in order.items():
             tab[i] = a[name].ctypes.data
@@ -352,6 +372,9 @@ class Workspace:
         self._S = S
         self.eps = eps
         self.dist = dist
+        self.formulation = formulation
+        self._contact_set = state.contact_set
+        self._force_version = -1  # `_force_terms` fills wl, lref and the mode
         # the prepared level (what `DaqpBackend.solve` reads)
         self.failure: str | None = None
         self.slot = 0
@@ -371,7 +394,23 @@ class Workspace:
                  state.contact_drift)  # fmt: skip
         return np.concatenate([np.asarray(a, dtype=float).ravel() for a in parts])
 
+    def _force_terms(self) -> None:
+        """The contact-force term's mode, weights and references from the formulation
+        (`QpFormulation.force_terms`), when they changed."""
+        f = self.formulation
+        if self._force_version == f.force_version:
+            return
+        mode, w, ref = f.force_terms(self._contact_set, self.full_actuation)
+        a = self.arrays
+        if self.k:
+            a["wl"][: self.k] = w
+            a["lref"][: self.k] = ref
+        self.tab[kq.T_FREG] = mode if self.k else kq.FORCE_NONE
+        self._force_version = f.force_version
+
     def _load(self, state: State, generic: Rows) -> None:
+        if self._force_version != self.formulation.force_version:
+            self._force_terms()
         self.state = state
         self.locks = []
         self.failure = None
@@ -526,8 +565,10 @@ class Workspace:
 
     def full_problem(self, state: State, cost: tuple, locks: Sequence[tuple] = ()) -> QpProblem:
         """The full form at `state` (after `tick`) with its own arrays: the level cost
-        `cost` = (J, bias, acc_ref, w, wscalar, r0, r1, W, Wt, wkind) and the locks
-        (rows start, stop, Jt, x of that level) as equalities after the dynamics."""
+        `cost` = (J, bias, acc_ref, w, wscalar, r0, r1, W, Wt, wkind), the contact-force
+        term, and the locks (rows start, stop, Jt, x of that level) as equalities after
+        the dynamics; after a lock the rows are widened to hold at the locked x (as
+        the reduced form's, `wbc.kernels.qp._reduce`)."""
         nv, na, k, nx, mr = self.nv, self.na, self.k, self.nx, self.mr
         H, g = np.empty((nx, nx)), np.empty(nx)
         J, bias, acc_ref, wv, ws, r0, r1, W, Wt, wkind = cost
@@ -545,7 +586,14 @@ class Workspace:
             n = m + Jt.shape[0]
             b[row : row + n] = A[row : row + n].dot(x)
             row += n
+        if self.tab[kq.T_FREG] != kq.FORCE_NONE and k:
+            H[nv + na :, nv + na :] += a["Hl"][:k, :k]
+            g[nv + na :] += a["gl"][:k]
         C, lo, hi = a["Cx"][:mr].copy(), a["lx"][:mr].copy(), a["ux"][:mr].copy()
+        if locks:  # the rows widened to hold at the previous level's x (`kq._reduce`)
+            at = C.dot(locks[-1][3])
+            np.minimum(lo, at, out=lo)
+            np.maximum(hi, at, out=hi)
         return QpProblem(H, g, A, b, C, lo, hi)
 
 
@@ -558,6 +606,11 @@ class _NoJt(dict):
 _NO_JT = _NoJt()
 
 
+#: the contact-force term's default weight (`wbc.solvers.wqp`), TSID's w_forceRef of its
+#: Talos demos (exercizes/talos_conf.py); [1 / N^2 in the units of a task row^2]
+FORCE_WEIGHT = 1e-5
+
+
 class QpFormulation:
     """Builds the QP of `wbc.solvers.wqp` at a State (kernels of `wbc.kernels.qp`).
 
@@ -568,19 +621,100 @@ class QpFormulation:
     Args:
         regularization: eps for (qdd, tau, lambda), or one value for qdd.
         distribution: rho of the contact-distribution term (0 to leave it out).
+        force_regularization: the weight of the contact-force term (`wbc.solvers.wqp`),
+            >= 0; None: FORCE_WEIGHT where it is needed (an under-actuated robot, or
+            surface contacts), 0 elsewhere.
     """
 
     def __init__(
         self,
         regularization: float | Sequence[float] = (1e-10, 0.0, 0.0),
         distribution: float = 1e-4,
+        force_regularization: float | None = None,
     ) -> None:
         self.eps = _regularization(regularization)
         self.distribution = checks.nonnegative("distribution", distribution)
+        self.force_weight = (
+            None if force_regularization is None
+            else checks.nonnegative("force_regularization", force_regularization)
+        )  # fmt: skip
+        #: per contact name: (reference, weight or None); `set_force_reference`
+        self.force_references: dict[str, tuple[np.ndarray | None, float | None]] = {}
+        self.force_version = 0  # bumped by every change: the workspaces refresh
         self.constraint_rows = ConstraintRows()
         self.dense = _Dense()
         # key -> [RowPlan, {generic rows: Workspace}, (Workspace, rows) without generic rows]
         self._workspaces: dict[tuple, list] = {}
+
+    # -------------------------------------------------- the contact-force term
+    def set_force_reference(
+        self, contact: str, force: Any = None, weight: float | None = None
+    ) -> None:
+        """Set the reference (and optionally the weight) of one contact's forces in the
+        contact-force term; force None clears the reference (back to 0).
+
+        Args:
+            contact: a declared contact (checked at the next solve: UnknownNameError
+                with close matches).
+            force: world axes [N]: a point contact's (dim,) along its axes; a surface
+                contact's net force (3,) (shared equally by its corners: the CoP at the
+                centre) or its corner forces (4, 3) (`wbc.contacts.corner_forces`).
+            weight: this contact's weight (>= 0); None: the formulation's.
+        """
+        name = checks.text("contact", contact)
+        ref = None
+        if force is not None:
+            ref = np.asarray(checks.array("force", force, (None,) * np.ndim(force)), float)
+            if ref.ndim not in (1, 2) or (ref.ndim == 2 and ref.shape != (4, 3)):
+                raise InvalidParameterError(
+                    f"force of {name!r} must be (dim,) or (4, 3) [N], got shape {ref.shape}"
+                )
+        w = None if weight is None else checks.nonnegative("weight", weight)
+        self.force_references[name] = (ref, w)
+        self.force_version += 1
+
+    def force_terms(self, cs: Any, full: bool) -> tuple[int, np.ndarray, np.ndarray]:
+        """(kernel mode, weights (k,), references (k,)) of the contact-force term for
+        the active contacts `cs` (a ContactSet): FORCE_INTERNAL for an under-actuated
+        robot, FORCE_ALL for a fully actuated one, FORCE_NONE when no weight is > 0.
+        The default weight (`force_weight` None) is FORCE_WEIGHT where the forces are
+        not otherwise decided (under-actuation, or surface contacts, which leave out
+        the distribution term), else 0."""
+        k = cs.k
+        default = self.force_weight
+        if default is None:
+            default = FORCE_WEIGHT if (not full or cs.surfaces) else 0.0
+        w, ref = np.full(k, default), np.zeros(k)
+        robot_contacts = None
+        for name, (force, weight) in self.force_references.items():
+            if robot_contacts is None:
+                robot_contacts = set(cs.known)
+            if name not in robot_contacts:
+                raise UnknownNameError("contact", name, sorted(robot_contacts))
+            if name in cs.surfaces:
+                sl = cs.surfaces[name][1]
+                dim = 12
+            elif name in cs.offsets:
+                sl = cs.offsets[name]
+                dim = sl.stop - sl.start
+            else:  # not active at this tick
+                continue
+            if weight is not None:
+                w[sl] = weight
+            if force is None:
+                ref[sl] = 0.0
+            elif dim == 12 and force.shape == (3,):
+                ref[sl] = np.tile(force / 4.0, 4)
+            elif force.size == dim:
+                ref[sl] = force.ravel()
+            else:
+                raise InvalidParameterError(
+                    f"the force reference of {name!r} has {force.size} entries, the contact "
+                    f"{dim}" + (" (or 3, its net force)" if dim == 12 else "")
+                )
+        mode = kq.FORCE_NONE if not np.any(w > 0.0) else (
+            kq.FORCE_ALL if full else kq.FORCE_INTERNAL)  # fmt: skip
+        return mode, w, ref
 
     # -------------------------------------------------- the hot path
     def workspace(self, stack: Stack, state: State, backend: Any) -> tuple[Workspace, Rows]:

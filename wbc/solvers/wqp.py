@@ -51,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from wbc.exceptions import InfeasibleLevelError, NoSolutionFound
 from wbc.kernels import memory
 from wbc.model import State
 from wbc.solvers.base import Solution, Solver, make_solution, register_solver, torque_quadratic
@@ -94,11 +95,19 @@ class QpSolver(Solver):
         backend: str = "daqp",
         regularization: float | Sequence[float] = (1e-10, 0.0, 0.0),
         distribution: float = 1e-4,
+        force_regularization: float | None = None,
         **backend_options: Any,
     ) -> None:
         self.backend = make_backend(backend, **backend_options)
-        self.formulation = QpFormulation(regularization, distribution)
+        self.formulation = QpFormulation(regularization, distribution, force_regularization)
         self._plans: dict[tuple, tuple] = {}  # `_plan`
+
+    def set_force_reference(
+        self, contact: str, force: Any = None, weight: float | None = None
+    ) -> None:
+        """The reference and weight of one contact's forces in the contact-force term
+        (module docstring; `QpFormulation.set_force_reference`)."""
+        self.formulation.set_force_reference(contact, force, weight)
 
     def _solve(self, stack: Stack, state: State) -> Solution:
         """The cascade of `_level_terms` (wqp: one level), each level with the higher
@@ -133,7 +142,10 @@ class QpSolver(Solver):
             else:
                 p = ws.full_problem(state, ws.cost(J, bias, acc_ref, w, r0, r1, W, Wt, kind),
                                     locks)  # fmt: skip
-            x, it = self.backend.solve((self.name, names, i), p)
+            try:
+                x, it = self.backend.solve((self.name, names, i), p)
+            except NoSolutionFound as exc:
+                raise _no_solution(self, exc, stack, state, eqs, i, ws) from None
             iterations += it
             lock = (r0, r1, Jt, x)
             locks.append(lock)
@@ -168,6 +180,68 @@ class QpSolver(Solver):
             table = (np.array(rows, dtype=np.int64), tuple(keep))
             hit = self._plans[key] = (dist, terms, table)
         return hit
+
+
+def _no_solution(
+    solver: QpSolver,
+    exc: NoSolutionFound,
+    stack: Stack,
+    state: State,
+    eqs: Any,
+    level: int,
+    ws: Any,
+) -> InfeasibleLevelError:
+    """The InfeasibleLevelError of level `level`: its tasks, the backend's reason, the
+    rows the closest point the backend found violates (by constraint row, and the
+    equalities: dynamics, contacts, locks of the levels above), and the other backends."""
+    p, x = exc.problem, getattr(exc, "x", None)
+    tasks = [eq.name for eq in eqs.levels[level].equations] if level < len(eqs.levels) else []
+    n_levels = max(len(eqs.levels), 1)
+    where = f"level {level} of {n_levels} (tasks: {', '.join(tasks) or 'none'})"
+    if solver.name == "wqp":
+        where = "the QP"
+    violated: list[tuple[str, float]] = []
+    if p is not None and x is not None and np.all(np.isfinite(x)):
+        scale = max(1.0, float(np.abs(x).max()))
+        tol = 1e-9 * scale
+        labels = ws.plan.labels(state)
+        if len(labels) != p.C.shape[0]:  # pragma: no cover - a plan and problem mismatch
+            labels = [f"row {i}" for i in range(p.C.shape[0])]
+        if p.C.shape[0]:
+            Cx = p.C.dot(x)
+            excess = np.maximum(p.l - Cx, Cx - p.u)
+            order = np.argsort(-excess)
+            violated += [(labels[i], float(excess[i])) for i in order if excess[i] > tol]
+        eq = np.abs(p.A.dot(x) - p.b)
+        nv, k = state.nv, state.nk
+        for label, part in (("dynamics", eq[:nv]), ("contacts", eq[nv : nv + k]),
+                            (f"locks of levels 0-{level - 1}", eq[nv + k :])):  # fmt: skip
+            if part.size and part.max() > tol:
+                violated.append((label, float(part.max())))
+        shown = ", ".join(f"{name} by {v:.3g}" for name, v in violated[:8])
+        more = f" (and {len(violated) - 8} more)" if len(violated) > 8 else ""
+        found = (
+            f"; at the closest point found, violated: {shown}{more}" if violated
+            else "; the closest point found violates no row by more than 1e-9 |x|"
+        )  # fmt: skip
+    else:
+        found = "; the backend returned no point"
+    others = [b for b in available_backends() if b != solver.backend.name
+              and not b.startswith("qpsolvers:")]  # fmt: skip
+    message = (
+        f"{solver.name}: {where} has no solution ({exc}){found}. Other QP backends to try: "
+        + ", ".join(f"get_solver({solver.name!r}, backend={b!r})" for b in others)
+    )
+    return InfeasibleLevelError(
+        message,
+        problem=p,
+        status=exc.status,
+        level=level,
+        tasks=tasks,
+        violated=violated,
+        backends=others,
+        x=x,
+    )
 
 
 @register_solver("wqp")

@@ -17,11 +17,21 @@ from wbc.solvers import get_solver
 from wbc.stack import Stack
 from wbc.tasks.generic import ComTask, PostureTask, TorqueTask
 
-#: (nq, nv, na, tracked frames)
+#: (nq, nv, na, tracked frames: the robot's, then the corners of its surface contacts)
 DIMS = {
     "ur5": (6, 6, 6, ("tool0",)),
     "panda": (9, 9, 9, ("panda_hand_tcp",)),
-    "talos": (39, 38, 32, (*TALOS_SOLES, "gripper_left_base_link", "gripper_right_base_link")),
+    "talos": (
+        39,
+        38,
+        32,
+        (
+            *TALOS_SOLES,
+            "gripper_left_base_link",
+            "gripper_right_base_link",
+            *(f"{s}/corner_{i}" for s in TALOS_SOLES for i in range(4)),
+        ),
+    ),
 }
 
 
@@ -60,7 +70,14 @@ def test_extra_frames_and_talos_contacts() -> None:
     assert ur5.frame_names == ("tool0", "wrist_1_link")
     talos = robot("talos")
     state = talos.update(reference_configuration(talos), np.zeros(38), contacts=TALOS_SOLES)
-    assert state.nk == 6 and state.Jc.shape == (6, 38)
+    # surface contacts: four 3-D corner forces per sole, Jc of rank 6 per sole
+    assert state.nk == 24 and state.Jc.shape == (24, 38)
+    assert np.linalg.matrix_rank(state.Jc) == 12
+    assert tuple(state.contact_set.surfaces) == TALOS_SOLES
+    points = load_robot("talos", contact_type="point")
+    state = points.update(reference_configuration(points), np.zeros(38))  # declared: both
+    assert state.nk == 6 and state.Jc.shape == (6, 38) and not state.contact_set.surfaces
+    assert points.update(reference_configuration(points), np.zeros(38), ()).nk == 0
     np.testing.assert_array_equal(talos.actuation[:6], 0.0)
     np.testing.assert_array_equal(talos.actuation[6:], np.eye(32))
 

@@ -71,9 +71,11 @@ class InfeasibleLevelError(NoSolutionFound):
 
     Attributes:
         level: the level's index (0 = highest priority); tasks: its task names.
-        violated: (row label, violation) pairs, largest first: constraint rows as
-            "name[contact: row j]", and "dynamics", "contacts", "locks of levels ...".
-        backends: the other backend names; x: the closest point found (or None).
+        violated: (row label, violation) pairs, largest first, at the x that meets the
+            equalities (dynamics, contacts, the locks of the levels above) and violates
+            the constraint rows least in sum; rows as "name[contact: row j]".
+        backends: the other backend names; x: that point (None if the equalities are
+            inconsistent).
     """
 
     def __init__(

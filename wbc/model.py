@@ -128,7 +128,8 @@ class FrameState:
         pos: position (3,) [m]; rot: orientation (3, 3).
         J: 6 x nv Jacobian, LOCAL_WORLD_ALIGNED (rows: linear xyz, angular xyz).
         drift: Jdot*v (6,), classical acceleration at zero joint acceleration
-            [m/s^2, rad/s^2].
+            [m/s^2, rad/s^2] (a surface contact's corner: its sole's rigid motion, without
+            the centripetal term; `wbc.model._rigid_points`).
     """
 
     pos: np.ndarray
@@ -602,10 +603,33 @@ class RobotModel:
         self._gather = gather
         self._q_shape, self._v_shape = (self.nq,), (self.nv,)
         self._last_contacts: tuple = (None, None)  # (names as passed, their ContactSet)
-        self._gather_table = _gather_table(model, self.data, self._frame_ids)
+        # a corner's drift is its sole's rigid motion (`_rigid_points`)
+        rigid = _rigid_points(model, surfaces)
+        self._gather_table = _gather_table(model, self.data, self._frame_ids, rigid)
         #: the ContactSet of `update(contacts=None)`: every declared contact
         self._declared = self.contact_set(tuple(self.contacts))
-        self._rigid = _rigid_table(self.layout, surfaces) if surfaces else None
+
+    def joint_indices(self, names: Sequence[str]) -> tuple[list[int], list[int]]:
+        """The velocity and configuration indices of the named one-coordinate joints
+        (revolute, prismatic), as `PostureTask(joints=..., q_indices=...)` takes them.
+        A name the model does not have raises UnknownNameError listing close matches;
+        a joint of several coordinates (a free flyer, a continuous joint's cos/sin)
+        InvalidParameterError."""
+        model = self.model
+        joints = [n for n in model.names[1:]]
+        v_idx, q_idx = [], []
+        for name in checks.names("joint names", names):
+            if name not in joints:
+                raise UnknownNameError("joint", name, joints)
+            j = model.joints[model.getJointId(name)]
+            if j.nv != 1 or j.nq != 1:
+                raise InvalidParameterError(
+                    f"joint {name!r} has {j.nq} configuration and {j.nv} velocity coordinates;"
+                    " only one-coordinate joints have a joint index"
+                )
+            v_idx.append(int(j.idx_v))
+            q_idx.append(int(j.idx_q))
+        return v_idx, q_idx
 
     def _contact_set(self, names: Sequence[str]) -> ContactSet:
         cs = self.contact_set(names)
@@ -674,8 +698,6 @@ class RobotModel:
         pin.computeAllTerms(self.model, self.data, q, v)
         buf = np.empty(self.layout.size)
         hh = self._gather(buf, q, v, self._gather_table[0])
-        if self._rigid is not None:
-            _rigid_corners(buf, v, *self._rigid)
         # nle = C(q, v) v + g(q) is NaN or inf when an entry of q or v is (or overflows)
         if not math.isfinite(hh):
             checks.array("q", q, (self.nq,))
@@ -686,38 +708,23 @@ class RobotModel:
         return State(t, buf, self, cs, None if info is None else dict(info))
 
 
-def _rigid_table(layout: StateLayout, surfaces: Sequence[SurfaceContact]) -> tuple:
-    """Indices into a State buffer for `_rigid_corners`: per surface contact, its frame's
-    angular Jacobian rows (3, nv) and position (3,), and its corners' positions and
-    linear drifts (4, 3)."""
-    nv = layout.nv
-    ang, pos, corner_pos, corner_drift = [], [], [], []
-    for c in surfaces:
-        o = layout.frames[c.frame]
-        ang.append(o + 12 + 3 * nv + np.arange(3 * nv).reshape(3, nv))
-        pos.append(o + np.arange(3))
-        offs = [layout.frames[n] for n in c.corner_frames]
-        corner_pos.append([oc + np.arange(3) for oc in offs])
-        corner_drift.append([oc + 12 + 6 * nv + np.arange(3) for oc in offs])
-    return tuple(np.array(a, dtype=np.int64) for a in (ang, pos, corner_pos, corner_drift))
-
-
-def _rigid_corners(buf: np.ndarray, v: np.ndarray, ang: np.ndarray, pos: np.ndarray,
-                   corner_pos: np.ndarray, corner_drift: np.ndarray) -> None:  # fmt: skip
-    """Each corner's drift less its centripetal term: d_i = d_o + alpha_o x r_i, where
-    the classical acceleration at qdd = 0 is d_o + alpha_o x r_i + w x (w x r_i) (w the
-    sole's angular velocity, r_i = p_i - p_o). With it the four corner constraints
+def _rigid_points(model: pin.Model, surfaces: Sequence[SurfaceContact]) -> dict[int, np.ndarray]:
+    """Per corner frame id, its sole's origin in their parent joint's frame: the corner's
+    drift (Jdot v) is then d_o + alpha x r_i, the sole's drift at its origin plus the
+    angular acceleration's share, not the classical acceleration, which also has the
+    centripetal term w x (w x r_i) (`wbc.kernels.state`). So the four corner constraints
     J_i qdd + d_i = 0 say exactly that the sole's 6-D acceleration (its origin's
-    classical acceleration and its angular acceleration) is zero (TSID's Contact6d
-    holds the frame's acceleration): consistent equalities of rank 6. The true corner
-    accelerations then differ from zero by w x (w x r_i) = w (w . r_i) - r_i |w|^2,
-    second order in the sole's (small, in contact) rotation rate; the raw drifts make
-    the 12 rows inconsistent by as much (2e-2 m/s^2 at |w| = 0.43 rad/s on Talos),
-    which the QP cannot meet."""
-    w = buf[ang].dot(v)  # (S, 3)
-    r = buf[corner_pos] - buf[pos][:, None, :]  # (S, 4, 3)
-    wr = np.einsum("sci,si->sc", r, w)
-    buf[corner_drift] -= wr[:, :, None] * w[:, None, :] - r * (w * w).sum(1)[:, None, None]
+    classical acceleration and its angular acceleration) is zero, as TSID's Contact6d
+    holds its frame: consistent equalities of rank 6. The corners' true accelerations
+    then differ from zero by w x (w x r_i), second order in the sole's rotation rate
+    (small in contact); with the classical drifts the 12 rows are inconsistent by as
+    much (2e-2 m/s^2 at |w| = 0.43 rad/s on Talos), which the QP cannot meet."""
+    out = {}
+    for c in surfaces:
+        origin = np.array(model.frames[model.getFrameId(c.frame)].placement.translation)
+        for name in c.corner_frames:
+            out[model.getFrameId(name)] = origin
+    return out
 
 
 def _with_corners(model: pin.Model, surfaces: Sequence[SurfaceContact]) -> pin.Model:
@@ -742,8 +749,14 @@ def _with_corners(model: pin.Model, surfaces: Sequence[SurfaceContact]) -> pin.M
     return model
 
 
-def _gather_table(model: pin.Model, data: pin.Data, frame_ids: Sequence[int]) -> tuple:
+def _gather_table(
+    model: pin.Model, data: pin.Data, frame_ids: Sequence[int], rigid: Mapping | None = None
+) -> tuple:
     """The int64 address table of `wbc.kernels.state.gather` and the arrays it points to.
+
+    `rigid` maps a frame id to the point t_c (in its parent joint's frame) whose drift its
+    own is derived from rigidly (a surface contact's corner: its sole's origin; the
+    kernel's docstring); the other frames get their classical acceleration.
 
     pinocchio's per-joint records (oMi: SE3, v and a: Motion) are contiguous std::vectors;
     their stride and field order are checked here against pinocchio's own accessors at
@@ -751,6 +764,7 @@ def _gather_table(model: pin.Model, data: pin.Data, frame_ids: Sequence[int]) ->
     """
     from wbc.kernels import memory
 
+    rigid = {} if rigid is None else rigid
     nj, nv = model.njoints, model.nv
     pin.computeAllTerms(
         model, data, pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq)),
@@ -783,7 +797,9 @@ def _gather_table(model: pin.Model, data: pin.Data, frame_ids: Sequence[int]) ->
         for j in model.supports[fr.parentJoint]:
             if j > 0:
                 mask[model.idx_vs[j] : model.idx_vs[j] + model.nvs[j]] = 1.0
-        const += [*fr.placement.translation, *fr.placement.rotation.ravel(), *mask]
+        t = fr.placement.translation
+        tc = rigid.get(f, t)  # the rigid point of a corner frame, else the frame itself
+        const += [*t, *fr.placement.rotation.ravel(), *tc, *mask]
     const = np.array(const)
     d = data
     arrays = (d.M, d.nle, d.g, d.com[0], d.vcom[0], d.Jcom, d.J)

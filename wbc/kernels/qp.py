@@ -100,7 +100,8 @@ T_CE, T_CBIAS, T_CAFF, T_CVD = 73, 74, 75, 76  # columns of e, bias, a_ff, v_d i
 # the contact-force term (`_force_cost`): its mode (FORCE_*), Hl (k, k), gl (k,), the
 # weights w (k,) and references lambda_ref (k,) per force component
 T_FREG, A_HL, A_GL, A_WL, A_LREF = 77, 78, 79, 80, 81
-TABLE_SIZE = 82
+A_RS = 82  # the norms of the rows handed to DAQP before their normalization (`_reduce`)
+TABLE_SIZE = 83
 # float parameters (the array at A_PAR)
 P_EPSQ, P_EPST, P_EPSL, P_RHO, P_MASS = 0, 1, 2, 3, 4
 P_RANK, P_CONV, P_FEAS, P_PTOL = 5, 6, 7, 8
@@ -111,6 +112,9 @@ DAQP_INF = 1e30
 ACTIVE, LOWER = 1, 2
 #: `solve`'s exit flag when DAQP is to be called from Python
 EXTERNAL = 99
+#: DAQP solves again from its working set plus the rows it left violated in their own
+#: units, at most this many times (`_hold_violated`)
+REFINE = 2
 
 OK, SINGULAR_CONTACTS, INCONSISTENT, NOT_CONVEX, FIXED_ROW_VIOLATED = 0, 2, 3, 4, 5
 #: the contact-force term's modes (T_FREG): none; on every force component (P = I); on
@@ -849,6 +853,7 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
     bu = _v(tab[A_BU], mr)
     bl = _v(tab[A_BL], mr)
     rows = _iv(tab[A_ROWS], mr)
+    rs = _v(tab[A_RS], mr)
     ynorm = 0.0
     for p in range(ny):
         ynorm += y0[p] * y0[p]
@@ -892,8 +897,19 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
             continue
         # Cv row = cw L^-T: solve L cv = cw (forward) since (cw L^-T)^T = L^-1 cw^T
         _lower_solve(Lw, nz, cw)
+        # normalized (DAQP normalizes its rows too, but first ignores those of squared
+        # norm below its zero_tol 1e-11 as empty: a row that a lock leaves 2e-6 of room
+        # in v would be dropped, and violated by 4e-5, on the Panda of the tests)
+        nr = 0.0
         for c in range(nz):
-            Cv[mk, c] = cw[c]
+            nr += cw[c] * cw[c]
+        nr = math.sqrt(nr)
+        inv = 1.0 / nr
+        for c in range(nz):
+            Cv[mk, c] = cw[c] * inv
+        lo *= inv
+        hi *= inv
+        rs[mk] = nr
         bl[mk] = lo if lo > -DAQP_INF else -DAQP_INF
         bu[mk] = hi if hi < DAQP_INF else DAQP_INF
         rows[mk] = i
@@ -944,12 +960,15 @@ def _after_daqp(tab, slot, flag, iters):  # pragma: no cover - compiled into the
         bu = _v(tab[A_BU], mr)
         bl = _v(tab[A_BL], mr)
         xv = _v(tab[A_XV], nz)
+        rs = _v(tab[A_RS], mr)
         tol = par[P_FEAS]
         for i in range(mk):
             s = 0.0
             for c in range(nz):
                 s += Cv[i, c] * xv[c]
-            if s > bu[i] + tol * (1.0 + abs(bu[i])) or s < bl[i] - tol * (1.0 + abs(bl[i])):
+            r = rs[i]  # in the row's own units
+            s, u, lo = s * r, bu[i] * r, bl[i] * r
+            if s > u + tol * (1.0 + abs(u)) or s < lo - tol * (1.0 + abs(lo)):
                 return (flag, iters)  # not accepted: the backend's fallback takes it
         flag = 1
     if flag != 1 and flag != 2:
@@ -1107,12 +1126,15 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     for c in range(nz):
         xv[c] = -gv[c]
     ptol = par[P_PTOL]
+    rs = _v(tab[A_RS], mr)
     feasible = True
     for i in range(mk):
         s = 0.0
         for c in range(nz):
             s += Cv[i, c] * xv[c]
-        if s > bu[i] + ptol * (1.0 + abs(bu[i])) or s < bl[i] - ptol * (1.0 + abs(bl[i])):
+        r = rs[i]  # the test in the row's own units, as before the normalization
+        s, u, lo = s * r, bu[i] * r, bl[i] * r
+        if s > u + ptol * (1.0 + abs(u)) or s < lo - ptol * (1.0 + abs(lo)):
             feasible = False
             break
     nslots = tab[T_LEVELS]
@@ -1140,7 +1162,52 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     _call3(tab[A_FN], tab[A_RES], tab[A_PROB], tab[A_SET])
     res = _i32(tab[A_RES], 16)
     flag, iters = np.int64(res[8]), np.int64(res[9])
+    for _ in range(REFINE):
+        if flag != 1 or not _hold_violated(tab, mk, nz, ptol):
+            break
+        _call3(tab[A_FN], tab[A_RES], tab[A_PROB], tab[A_SET])
+        flag = np.int64(res[8])
+        iters += np.int64(res[9])
     return _after_daqp(tab, slot, flag, iters)
+
+
+@numba.njit
+def _hold_violated(tab, mk, nz, ptol):  # pragma: no cover - compiled into the kernels
+    """After DAQP's solution (xv, its multipliers lam): True if a row is violated beyond
+    ptol (1 + |bound|) in the row's own units, and then DAQP's start for a new solve:
+    its final working set (the signs of lam) plus the violated rows held at their
+    bounds. DAQP tests its rows normalized in v, where a row along a direction that
+    only the regularization weighs (curvature eps, L's pivot sqrt(eps)) has a norm of
+    1/sqrt(eps) times its own: its primal_tol there is 1e5 times looser in the row's
+    units (a Panda finger's joint limit was left 7e-5 violated)."""
+    mr = tab[T_MR]
+    Cv = _m(tab[A_CV], mr, nz)
+    bu = _v(tab[A_BU], mr)
+    bl = _v(tab[A_BL], mr)
+    xv = _v(tab[A_XV], nz)
+    rs = _v(tab[A_RS], mr)
+    lam = _v(tab[A_LAM], mr)
+    sense = _i32(tab[A_SENSE], mr)
+    found = False
+    for i in range(mk):
+        s = 0.0
+        for c in range(nz):
+            s += Cv[i, c] * xv[c]
+        r = rs[i]
+        s, u, lo = s * r, bu[i] * r, bl[i] * r
+        if s > u + ptol * (1.0 + abs(u)):
+            sense[i] = ACTIVE
+            found = True
+        elif s < lo - ptol * (1.0 + abs(lo)):
+            sense[i] = ACTIVE + LOWER
+            found = True
+        elif lam[i] > 0.0:
+            sense[i] = ACTIVE
+        elif lam[i] < 0.0:
+            sense[i] = ACTIVE + LOWER
+        else:
+            sense[i] = 0
+    return found
 
 
 @numba.njit
@@ -1230,6 +1297,13 @@ def levels(tab, buf, R, groups, kp, kd, w, wscalar, Wd, Wtd, dkind, ltab, warm, 
         for j in range(nx):
             X[i, j] = x[j]
     return (np.int64(OK), np.int64(1), iters, np.int64(ltab.shape[0]))
+
+
+@jit("boolean(int64[::1])")
+def hold_violated(tab):
+    """`_hold_violated` for DAQP called from Python (its x in xv, multipliers in lam)."""
+    par = _v(tab[A_PAR], PARAM_SIZE)
+    return _hold_violated(tab, tab[T_MK], tab[T_NZ], par[P_PTOL])
 
 
 @jit("UniTuple(int64, 2)(int64[::1], int64, int64, int64)")

@@ -16,6 +16,12 @@ acceleration at qdd = 0):
     J_lin[:, c] = J_w,lin[:, c] + J_w,ang[:, c] x pos,  J_ang = J_w,ang   (supporting c)
     drift = R_i (a_lin + a_ang x t + w x (v_lin + w x t)), R_i a_ang   (Jdot v, classical)
 
+except for a frame rigidly attached to another point t_c of the body (a surface
+contact's corner, t_c its sole's origin: `wbc.contacts`), whose linear drift is that
+of t_c plus R_i (a_ang x (t - t_c)): its classical acceleration less the centripetal
+term w x (w x (t - t_c)), so that the corners' drifts are those of one rigid motion
+(t_c = t for every other frame, the classical acceleration).
+
 and the CoM drift Jcom_dot v is the mass-weighted mean of the bodies' CoM classical
 accelerations (the same formula at each body's lever). Tested against pinocchio's
 getFrameJacobian, getFrameClassicalAcceleration and centerOfMass to 1e-12.
@@ -25,7 +31,7 @@ data.com[0], data.vcom[0], data.Jcom, data.J (Fortran 6 x nv), data.oMi[0] (stri
 rotation column-major, translation), data.v[0], data.a[0] (stride 6: linear, angular),
 then `spec` (int64: nq, nv, njoints, nframes, per frame its parent joint) and `const`
 (float64: total mass; per joint mass and lever (4); per frame t (3), R_t (9, C order),
-support mask (nv)).
+t_c (3), support mask (nv)).
 """
 
 from __future__ import annotations
@@ -64,7 +70,7 @@ def gather(buf, q, v, tab):
     spec = i64(tab[10], 4)
     nq, nv, nj, nf = spec[0], spec[1], spec[2], spec[3]
     spec = i64(tab[10], 4 + nf)
-    const = f64(tab[11], 1 + 4 * nj + nf * (12 + nv))
+    const = f64(tab[11], 1 + 4 * nj + nf * (15 + nv))
     M = f64(tab[0], nv * nv)
     nle, g = f64(tab[1], nv), f64(tab[2], nv)
     com, vcom, Jcom = f64(tab[3], 3), f64(tab[4], 3), f64(tab[5], 3 * nv)
@@ -110,8 +116,8 @@ def gather(buf, q, v, tab):
     pos = np.empty(3)
     for f in range(nf):
         j = spec[4 + f]
-        cf = const[base + f * (12 + nv) : base + (f + 1) * (12 + nv)]
-        t, Rt, mask = cf[0:3], cf[3:12], cf[12:]
+        cf = const[base + f * (15 + nv) : base + (f + 1) * (15 + nv)]
+        t, Rt, tc, mask = cf[0:3], cf[3:12], cf[12:15], cf[15:]
         R = oMi[12 * j : 12 * j + 9]  # column-major
         p = oMi[12 * j + 9 : 12 * j + 12]
         for r in range(3):
@@ -135,10 +141,19 @@ def gather(buf, q, v, tab):
             for r in range(3):
                 buf[oj + (3 + r) * nv + c] = wc[3 + r]
         od = oj + 6 * nv
-        _classical(oMi, vel, acc, j, t, tmp)
+        a = acc[6 * j + 3 : 6 * j + 6]
+        if tc[0] == t[0] and tc[1] == t[1] and tc[2] == t[2]:
+            _classical(oMi, vel, acc, j, t, tmp)
+        else:  # a rigid point of t_c: t_c's drift + a_ang x (t - t_c), world-aligned
+            _classical(oMi, vel, acc, j, tc, tmp)
+            d0, d1, d2 = t[0] - tc[0], t[1] - tc[1], t[2] - tc[2]
+            e0 = a[1] * d2 - a[2] * d1
+            e1 = a[2] * d0 - a[0] * d2
+            e2 = a[0] * d1 - a[1] * d0
+            for r in range(3):
+                tmp[r] += R[r] * e0 + R[r + 3] * e1 + R[r + 6] * e2
         for r in range(3):
             buf[od + r] = tmp[r]
-        a = acc[6 * j + 3 : 6 * j + 6]
         for r in range(3):
             buf[od + 3 + r] = R[r] * a[0] + R[r + 3] * a[1] + R[r + 6] * a[2]
         o = od + 6

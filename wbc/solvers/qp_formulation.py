@@ -323,7 +323,7 @@ class Workspace:
             "lg": z(max(mg, 1)), "ug": z(max(mg, 1)), "jrow": jrow, "drow": drow,
             "Jcs": z((max(k, 1), nv)), "drs": z(max(k, 1)), "vv": z(nv),
             "Hl": z((max(k, 1), max(k, 1))), "gl": z(max(k, 1)), "wl": z(max(k, 1)),
-            "lref": z(max(k, 1)),
+            "lref": z(max(k, 1)), "rs": z(m1),
         }  # fmt: skip
         for name, arr in a.items():
             if not arr.flags.c_contiguous:
@@ -359,7 +359,7 @@ class Workspace:
             kq.A_S3: "s3", kq.A_CG: "Cg", kq.A_LG: "lg", kq.A_UG: "ug",
             kq.A_JROW: "jrow", kq.A_DROW: "drow", kq.A_JCS: "Jcs", kq.A_DRS: "drs",
             kq.A_VV: "vv", kq.A_HL: "Hl", kq.A_GL: "gl", kq.A_WL: "wl",
-            kq.A_LREF: "lref",
+            kq.A_LREF: "lref", kq.A_RS: "rs",
         }  # fmt: skip
         for i, name in order.items():
             tab[i] = a[name].ctypes.data
@@ -525,15 +525,20 @@ class Workspace:
 
         tab, a = self.tab, self.arrays
         nz, mk = int(tab[kq.T_NZ]), int(tab[kq.T_MK])
-        x, _, flag, info = daqp.solve(
-            a["Hid"][: nz * nz].reshape(nz, nz), a["gv"][:nz],
-            a["Cv"][: mk * nz].reshape(mk, nz), a["bu"][:mk], a["bl"][:mk],
-            a["sense"][:mk].copy(), **options,
-        )  # fmt: skip
-        if flag > 0:
-            a["xv"][:nz] = x
-            a["lam"][:mk] = info["lam"][:mk]
-        return kq.finish(tab, self.slot, int(flag), int(info["iterations"]))
+        iterations = 0
+        for attempt in range(1 + kq.REFINE):  # as the kernel's C route (`kq._solve`)
+            x, _, flag, info = daqp.solve(
+                a["Hid"][: nz * nz].reshape(nz, nz), a["gv"][:nz],
+                a["Cv"][: mk * nz].reshape(mk, nz), a["bu"][:mk], a["bl"][:mk],
+                a["sense"][:mk].copy(), **options,
+            )  # fmt: skip
+            iterations += int(info["iterations"])
+            if flag > 0:
+                a["xv"][:nz] = x
+                a["lam"][:mk] = info["lam"][:mk]
+            if flag != 1 or attempt == kq.REFINE or not kq.hold_violated(tab):
+                break
+        return kq.finish(tab, self.slot, int(flag), iterations)
 
     def solution(self) -> np.ndarray:
         """The level's x = [qdd; tau; lambda] (a copy)."""

@@ -182,6 +182,24 @@ class QpSolver(Solver):
         return hit
 
 
+def _least_violation(p: QpProblem) -> np.ndarray | None:
+    """The x that meets the equalities of `p` and violates its rows least in sum (an LP:
+    min sum s, l - s <= C x <= u + s, s >= 0, A x = b; scipy's HiGHS), or None when the
+    LP has no solution (inconsistent equalities)."""
+    from scipy.optimize import linprog
+
+    m, n = p.C.shape
+    fu, fl = np.isfinite(p.u), np.isfinite(p.l)
+    eye = np.eye(m)
+    A_ub = np.vstack((np.hstack((p.C[fu], -eye[fu])), np.hstack((-p.C[fl], -eye[fl]))))
+    b_ub = np.concatenate((p.u[fu], -p.l[fl]))
+    A_eq = np.hstack((p.A, np.zeros((p.A.shape[0], m))))
+    res = linprog(np.r_[np.zeros(n), np.ones(m)], A_ub=A_ub if m else None,
+                  b_ub=b_ub if m else None, A_eq=A_eq, b_eq=p.b,
+                  bounds=[(None, None)] * n + [(0, None)] * m, method="highs")  # fmt: skip
+    return res.x[:n] if res.status == 0 else None
+
+
 def _no_solution(
     solver: QpSolver,
     exc: NoSolutionFound,
@@ -192,40 +210,38 @@ def _no_solution(
     ws: Any,
 ) -> InfeasibleLevelError:
     """The InfeasibleLevelError of level `level`: its tasks, the backend's reason, the
-    rows the closest point the backend found violates (by constraint row, and the
-    equalities: dynamics, contacts, locks of the levels above), and the other backends."""
-    p, x = exc.problem, getattr(exc, "x", None)
+    rows violated at the point that violates them least (`_least_violation`; by
+    constraint row, and the equalities: dynamics, contacts, locks of the levels above)
+    and the other backends."""
+    p = exc.problem
     tasks = [eq.name for eq in eqs.levels[level].equations] if level < len(eqs.levels) else []
     n_levels = max(len(eqs.levels), 1)
     where = f"level {level} of {n_levels} (tasks: {', '.join(tasks) or 'none'})"
     if solver.name == "wqp":
         where = "the QP"
     violated: list[tuple[str, float]] = []
-    if p is not None and x is not None and np.all(np.isfinite(x)):
-        scale = max(1.0, float(np.abs(x).max()))
-        tol = 1e-9 * scale
+    x = None if p is None else _least_violation(p)
+    if x is not None:
+        Cx = p.C.dot(x)
+        excess = np.maximum(p.l - Cx, Cx - p.u)
+        bound = np.where(np.isfinite(p.u), np.abs(p.u), 0.0)
+        bound = np.maximum(bound, np.where(np.isfinite(p.l), np.abs(p.l), 0.0))
+        tol = 1e-9 * (1.0 + bound)
         labels = ws.plan.labels(state)
         if len(labels) != p.C.shape[0]:  # pragma: no cover - a plan and problem mismatch
             labels = [f"row {i}" for i in range(p.C.shape[0])]
-        if p.C.shape[0]:
-            Cx = p.C.dot(x)
-            excess = np.maximum(p.l - Cx, Cx - p.u)
-            order = np.argsort(-excess)
-            violated += [(labels[i], float(excess[i])) for i in order if excess[i] > tol]
-        eq = np.abs(p.A.dot(x) - p.b)
-        nv, k = state.nv, state.nk
-        for label, part in (("dynamics", eq[:nv]), ("contacts", eq[nv : nv + k]),
-                            (f"locks of levels 0-{level - 1}", eq[nv + k :])):  # fmt: skip
-            if part.size and part.max() > tol:
-                violated.append((label, float(part.max())))
+        order = np.argsort(-excess)
+        violated += [(labels[i], float(excess[i])) for i in order if excess[i] > tol[i]]
         shown = ", ".join(f"{name} by {v:.3g}" for name, v in violated[:8])
         more = f" (and {len(violated) - 8} more)" if len(violated) > 8 else ""
         found = (
-            f"; at the closest point found, violated: {shown}{more}" if violated
-            else "; the closest point found violates no row by more than 1e-9 |x|"
+            f"; the rows that cannot all hold, violated by the least total at: {shown}{more}"
+            if violated
+            else "; yet some x violates no row by more than 1e-9 (1 + |bound|): a numerical "
+            "failure"
         )  # fmt: skip
     else:
-        found = "; the backend returned no point"
+        found = "; its equalities (dynamics, contacts, locks) are inconsistent"
     others = [b for b in available_backends() if b != solver.backend.name
               and not b.startswith("qpsolvers:")]  # fmt: skip
     message = (

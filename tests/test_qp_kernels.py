@@ -297,13 +297,19 @@ def test_warm_start_gives_the_same_solutions(name: str) -> None:
 def test_not_strictly_convex_goes_to_the_proxqp_fallback() -> None:
     """Without regularization and distribution term, double support leaves the contact
     forces free (no unique solution): the reduced form refuses it, ProxQP solves the
-    full form, as before the rewrite."""
+    full form, as before the rewrite. Only the optimal task value is unique: x itself
+    is whichever minimizer ProxQP lands on, and that depends on what ProxQP solved
+    before in the process (up to 3.1 apart after other tests, on main as well)."""
     state = next(states("double"))
     stack = Stack().add(next(t for t in SC.stacks["double"].tasks if t.name == "com"))
     opts = {"regularization": 0.0, "distribution": 0.0}
     sol = get_solver("wqp", **opts).solve(stack, state)
     ref = get_solver("wqp", backend="proxqp", **opts).solve(stack, state)
-    np.testing.assert_allclose(sol.x, ref.x, atol=1e-6)
+    np.testing.assert_allclose(sol.residuals["com"], ref.residuals["com"], atol=1e-6)
+    for x in (sol, ref):  # both meet the dynamics with their contact forces
+        lam = x.x[state.nv + state.na :]
+        np.testing.assert_allclose(state.M @ x.qdd + state.h, x.tau + state.Jc.T @ lam,
+                                   atol=1e-6)  # fmt: skip
     f = get_solver("wqp", **opts)
     f.solve(stack, state)
     ws = workspaces(f)[0]

@@ -58,6 +58,17 @@ BUGS = [
     ("wbc/kernels/qp.py", "            lr0, lr1 = ltab[i - 1, 0], ltab[i - 1, 1]",
      "            lr0, lr1 = ltab[i - 1, 0], ltab[i - 1, 0]",
      ["tests/test_qp_kernels.py"], "hqp in one call: the previous level not locked"),
+    ("wbc/kernels/qp.py", "        if locked:\n", "        if False:\n",
+     ["tests/test_hqp_every_tick.py"], "hqp: a locked level's rows not widened to hold at x*"),
+    ("wbc/kernels/qp.py", "REFINE = 2", "REFINE = 0", ["tests/test_hqp_every_tick.py"],
+     "DAQP's answer kept when it leaves a row violated in the row's units"),
+    ("wbc/kernels/qp.py", "        inv = 1.0 / nr\n", "        inv = 1.0\n",
+     ["tests/test_hqp_every_tick.py"], "the rows handed to DAQP not normalized"),
+    ("wbc/kernels/state.py", "        if tc[0] == t[0] and tc[1] == t[1] and tc[2] == t[2]:",
+     "        if True:", ["tests/test_surface_contact.py"],
+     "corner drift: the classical acceleration (12 rows inconsistent while a sole turns)"),
+    ("wbc/kernels/qp.py", "            gy[nv + i] += gl[i]\n", "",
+     ["tests/test_surface_contact.py"], "force term: the references' gradient left out"),
 ]
 
 

@@ -21,6 +21,13 @@ from the same per-tick inputs:
   space of its rows, y0 being its solution, which is the same feasible set as the
   equalities J x = J x* of the full form.
 
+  The contact-force term (`_force_cost`, per tick) adds its Hl, gl to the lambda block
+  of every level's cost. After a lock each row's bounds are widened to hold at the
+  locked y* (`_reduce`). The rows handed to DAQP are normalized (their norms kept, so
+  the kernel's own feasibility tests stay in the rows' units), and a DAQP solution
+  that leaves a row violated in its own units is solved again with that row held in
+  the working set (`_hold_violated`, at most REFINE times).
+
   DAQP is called through its C entry point ``daqp_quadprog`` (one call, no Python) by
   address: `solve` gets it in its table, with the addresses of the problem, settings
   and result structs (their layout is checked by `wbc.solvers.qp_backends` against the

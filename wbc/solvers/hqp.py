@@ -11,9 +11,16 @@ restricts the next level to y* + span(Z'), Z' the part of the previous null-spac
 basis that the locked rows leave free (their dependent directions, to `rank_tol`,
 are locked once): the same feasible set as the equalities, without a problem that is
 feasible only up to rounding. With "proxqp" and the qpsolvers backends the locks are
-equality rows of the full form; such a level is feasible only up to rounding when
-inequalities are active, which ProxQP's closest-feasible mode absorbs with a minimal
-slack ("slack-bounded"; see `ProxqpBackend.feasibility_tol`).
+equality rows of the full form. In both forms each constraint row's bounds are then
+widened to hold at the locked solution x* (lo <= C x* <= hi): x* was accepted by its
+level within that solve's tolerance, and a row it meets to rounding only (1e-14 outside
+a bound it holds active) otherwise leaves the next level a feasible set too thin to
+find (DAQP reported levels of the Panda at its limits infeasible, up to every tick;
+ProxQP's closest-feasible mode absorbs some with a minimal slack, see
+`ProxqpBackend.feasibility_tol`). Only rounding is widened: the bounds move by what x*
+violates, and the next level cannot stray further (w = 0 stays feasible). A level that
+has no solution raises `InfeasibleLevelError` (its index, tasks, the rows that cannot
+all hold and the other backends).
 With "daqp" every level of a tick is built and solved in one kernel call
 (`wbc.kernels.qp.levels`; wqp is its one-level case); a tick in which some level needs
 the ProxQP fallback (or DAQP from Python) is solved again level by level.

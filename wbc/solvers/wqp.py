@@ -3,6 +3,7 @@
     min_x  sum_tasks w ||W_r^(1/2) (J qdd + bias - acc_ref)||^2     (torque tasks: J tau)
            + eps_qdd ||qdd||^2 + eps_tau ||tau||^2 + eps_lambda ||lambda||^2
            + rho ||Pi_W (tau - tau_d)||_W^2                         (contact distribution)
+           + (lambda - lambda_ref)^T P W_f P (lambda - lambda_ref)  (contact forces)
     s.t.   M qdd + h = S tau + Jc^T lambda                          (dynamics (2))
            Jc qdd = -Jc_dot v                                       (contacts (7))
            lb <= A x <= ub                                          (the stack's constraints)
@@ -21,15 +22,34 @@ one; W normalized to mean diagonal 1). The term vanishes at the eq. (27) torque 
 any motion, so unlike a torque cost it never pulls the accelerations: without active
 inequalities and torque tasks, `wqp` on a square stack gives the `fl` torques and
 forces. A torque task itself is a full torque cost w ||tau - tau_d||_W^2 (it trades
-torque against the other tasks). Full actuation only; for S != I the term is left out.
+torque against the other tasks). Full actuation only; for S != I the term is left out,
+and with surface contacts too (their corners' rows are dependent: Jc Jc^T is singular).
 S must have full column rank.
+
+Contact forces. Where the dynamics leave contact forces free (an under-actuated robot:
+forces in null(U^T Jc^T), U spanning the unactuated directions, exert no force on the
+base; two soles' 24 corner forces leave 18 free) the contact-force term picks them:
+P is the orthogonal projector onto null(U^T Jc^T) (computed per tick in the kernel,
+`wbc.kernels.qp._force_cost`), W_f = diag(w) per force component, lambda_ref the
+references (0 by default: the least-norm split). It acts on internal forces only, so it
+never changes the accelerations the tasks get (a reference moves the split as far as
+internal forces can: the net wrench stays the motion's). Full actuation: P = I (then
+the term trades forces against torque tasks only). The default weight FORCE_WEIGHT =
+1e-5 (TSID's w_forceRef) applies to under-actuated robots and to surface contacts; else
+0 (`force_regularization` sets it; `QpSolver.set_force_reference` a contact's reference
+and weight). Without it hqp's first levels (which leave the split free) have no unique
+solution, and their split came from ProxQP's fallback, from its warm start.
 
 How it is solved (`wbc.kernels.qp` fills the arrays, `wbc.solvers.qp_backends` solves).
 The default backend "daqp" solves the same problem in fewer variables: tau = S^+ (M qdd
 + h - Jc^T lambda) substituted, the equalities eliminated by a null-space basis, the
 cost factored by a Cholesky decomposition (so DAQP, an exact active-set solver called
 from the kernel, gets the identity as Hessian and never an ill-conditioned one to
-refuse); the answer is the exact minimizer to rounding (<= 1.1e-13 relative on the
+refuse), the rows normalized (DAQP would drop rows of squared norm < 1e-11), and a
+DAQP answer that leaves a row violated beyond primal_tol (1 + |bound|) in the row's
+own units (DAQP tests normalized rows, 1/sqrt(eps) looser along directions only the
+regularization weighs) solved again with that row held; the answer is the exact
+minimizer to rounding (<= 1.1e-13 relative on the
 bench's states, where ProxQP, stopping at eps_abs, was up to 1.1e-8 off in wqp and
 7.1e-8 in hqp). A problem that form cannot take goes to ProxQP on the full form before
 NoSolutionFound: one DAQP reports infeasible, one whose reduced Hessian has a pivot

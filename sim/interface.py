@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -52,9 +53,9 @@ class Mode(IntEnum):
     DOUBLE = 2
 
 
-@dataclass(frozen=True)
-class ControlOutput:
-    """What a controller may return instead of a bare torque vector.
+class ControlOutput(NamedTuple):
+    """What a controller may return instead of a bare torque vector (immutable; a
+    named tuple, as it is built every control period).
 
     Attributes:
         tau: joint torques (5,) [N m], held over the control period.

@@ -451,6 +451,7 @@ class WalkingController:
                                  lay.com.start, lay.J_com.start, lay.com_drift.start],
                                 dtype=np.int64)  # fmt: skip
         self._ds_par = np.zeros(kinds.WALK_SIZE)
+        self._com_at = lay.com.start  # `_record`
         self._ds_par[kinds.WALK_M : kinds.WALK_L0 + 1] = (self.slip.m, self.slip.g, self.slip.k,
                                                           self.slip.l0)  # fmt: skip
         self._mode: Mode | None = None  # the phase of the last tick's stack
@@ -658,7 +659,7 @@ class WalkingController:
     def _record(self, t, state, feet, solve_time) -> None:
         """One row of `ControllerLog`: the phase, the stance leg, the CoM state and the
         front virtual foot (NaN in single support), in the model frame."""
-        o = state.layout.com.start  # com (3) then com_vel (3) in the State's buffer
+        o = self._com_at  # com (3) then com_vel (3) in the State's buffer
         x, _, z, vx, _, vz = state.buf[o : o + 6].tolist()
         fx, fz = feet[1].tolist() if len(feet) > 1 else _NO_FOOT
         self.log.append((t, float(self._mode), float(self._leg), x, z, vx, vz, fx, fz,

@@ -450,3 +450,29 @@ def test_an_unknown_name_lists_the_close_matches():
     with pytest.raises(UnknownNameError, match=r"'nullspac' \(did you mean 'nullspace'\?\)"):
         get_solver("nullspac")
     assert "did you mean" not in str(UnknownNameError("solver", "lqr", ["fl", "wqp"]))
+
+
+@pytest.mark.parametrize("contacts", [(), ("swing_foot",)])
+@pytest.mark.parametrize("solver", ["fl", "nullspace", "wqp", "hqp"])
+def test_torques_that_overflow_are_refused_with_the_non_finite_status(solver, contacts):
+    """A finite but huge target overflows the torques: a typed error, never inf/NaN
+    torques (fl and nullspace check them in their kernel, the QPs in Python)."""
+    from wbc.model import Contact, RobotModel
+    from wbc.sim.biped import FRAMES, build_model
+    from wbc.stack import Stack
+    from wbc.tasks.generic import ComTask, PostureTask, TorqueTask
+
+    robot = RobotModel(
+        build_model(), frames=FRAMES, contacts=[Contact("swing_foot", axes=(0, 2))]
+    )
+    state = robot.update([1.4, 0.4, 2.9, -0.4, -0.23], np.zeros(5), contacts)
+    com = ComTask(axes=(0, 2), kp=1e10, force_kp=1e10, target=[1e300, 0.0])
+    posture = PostureTask("posture", kp=1.0, joints=(0, 1, 2)[: 3 - len(contacts) * 2])
+    stack = Stack().add(com, level=0).add(posture, level=1)
+    if contacts:
+        stack.add(TorqueTask("torque", na=5), level=2)
+    with pytest.raises(NoSolutionFound) as err:
+        get_solver(solver).solve(stack, state)
+    if solver in ("fl", "nullspace"):  # the QP backends may fail first, on their own terms
+        assert err.value.status == "non-finite"
+        assert "the torques are not finite" in str(err.value)

@@ -403,14 +403,6 @@ def test_fl_and_nullspace_warn_once_per_stack_that_they_ignore_constraints(name:
     other = "nullspace" if name == "fl" else "fl"
     with pytest.warns(ConstraintIgnoredWarning, match=f"^{other} cannot"):  # the other law
         get_solver(other).solve(stack, s)
-    from wbc.solvers.base import _WARNED
-
-    kept = len(_WARNED)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for _ in range(3):  # the entries of the stacks that are gone leave
-            solver.solve(constrained("single", TorqueLimit(1.0))[0], s)
-    assert len(_WARNED) == kept
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         solver.solve(constrained("single")[0], s)  # no constraints, no warning

@@ -132,12 +132,13 @@ class _Layout:
 
     __slots__ = ("acc", "builtin", "epoch", "fkd", "fkp", "force_pd", "groups", "kd", "kp")
     __slots__ += ("levels", "m")
-    __slots__ += ("prepare", "python", "robot", "row_weights", "torque")
+    __slots__ += ("prepare", "python", "robot", "row_weights", "torque", "_torque_last")
 
     def __init__(self, levels: list[tuple[Level, list[bool]]], epoch: int, robot) -> None:
         self.epoch, self.robot = epoch, robot
         self.acc: list[tuple[Task, slice, bool]] = []  # (task, rows, custom), row order
         self.torque: list[tuple[Task, float, int]] = []  # (task, weight, level position)
+        self._torque_last: tuple = ((), [])  # `weighted_torque`'s last equations and list
         # per level: (level, rows, active tasks, their weights, its indices in torque)
         self.levels: list[tuple[Level, slice, list[Task], list[float], list[int]]] = []
         kp, kd, fkp, fkd, w = [], [], [], [], []
@@ -182,6 +183,24 @@ class _Layout:
         # uniform weights are one float: the solvers then skip a product
         self.row_weights = float(weights_[0]) if m and np.all(weights_ == weights_[0]) else weights_
 
+    def weighted_torque(self, state: State) -> list:
+        """The torque tasks' (equation, stack weight, row weights) at `state`: the same
+        list object as last time when every task returned the same equation (a torque
+        task rebuilds it only when its target changes), so the solvers' caches keyed by
+        it hit at once."""
+        eqs = [task.compute(state) for task, _, _ in self.torque]
+        last = self._torque_last
+        if len(eqs) == len(last[0]):
+            if len(eqs) == 1:  # the common case
+                if eqs[0] is last[0][0]:
+                    return last[1]
+            elif all(a is b for a, b in zip(eqs, last[0], strict=True)):
+                return last[1]
+        pairs = zip(self.torque, eqs, strict=True)
+        weighted = [(eq, w, task.weights) for (task, w, _), eq in pairs]
+        self._torque_last = (eqs, weighted)
+        return weighted
+
 
 def _linearize(task: Task, custom: bool, state: State) -> tuple:
     """(e, J, bias, (a_ff, f_ff)) of an acceleration task (`_Layout`)."""
@@ -217,9 +236,7 @@ class StackEquations:
         self._lay, self._v, self.R = lay, v, R
         self._acc_ref = self._force_ref = self._equations = self._edot = None
         self.row_weights = lay.row_weights
-        self.torque = torque and [
-            (eq, w, task.weights) for (task, w, _), eq in zip(lay.torque, torque, strict=True)
-        ]
+        self.torque = torque  # `_Layout.weighted_torque`
 
     @property
     def builtin(self) -> np.ndarray:
@@ -321,6 +338,8 @@ class Stack:
         self._toggling: tuple[Task, ...] = ()
         self._layouts: dict[tuple[bool, ...], _Layout] = {}
         self.constraints: list[Constraint] = []
+        #: solver name -> number of constraints it warned it ignores (`wbc.solvers.base`)
+        self.warned: dict[str, int] = {}
         #: incremented by every change, so solvers can cache what depends on the layout
         self.version = 0
         for c in constraints:
@@ -438,8 +457,7 @@ class Stack:
             group.kernel(state.buf, R, group.table)
         if lay.python:
             program.fill_python(R, lay.python, state, _linearize)
-        torque = [task.compute(state) for task, _, _ in lay.torque] if lay.torque else []
-        return StackEquations(lay, state.v, R, torque)
+        return StackEquations(lay, state.v, R, lay.weighted_torque(state) if lay.torque else [])
 
     def _layout(self, state: State, mask: tuple[bool, ...]) -> _Layout:
         on = dict(zip(self._toggling, mask, strict=True))

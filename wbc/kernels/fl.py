@@ -9,7 +9,8 @@ then tau = r without contacts, else the eq. (27) torque (`wbc.kernels.contacts`)
 Table `tab` (int64): nq, nv, k, number of contacts, W kind (0: identity, 1: diagonal,
 2: full), addresses of Kp, Kd (m,), the contacts' table, W and tau_d. Writes
 x = [qdd; tau; lambda]; returns 0, 1 (the stack is singular by the relative pivot
-test) or 2 (Jc W Jc^T is not positive definite).
+test), 2 (Jc W Jc^T is not positive definite) or 3 (tau is not finite: a target or
+state out of range overflowed).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from wbc.kernels.linalg import lu_solve
 from wbc.kernels.memory import f64, i64_2d
 from wbc.kernels.rows import builtin_rows
 
-OK, SINGULAR, SINGULAR_CONTACTS = 0, 1, 2
+OK, SINGULAR, SINGULAR_CONTACTS, NOT_FINITE = 0, 1, 2, 3
 
 
 @jit("int64(float64[::1], float64[:, ::1], int64[:, ::1], int64[::1], float64, float64[::1])")
@@ -62,9 +63,9 @@ def fl_tick(buf, R, groups, tab, rcond, x):
     tau, lam = x[nv : 2 * nv], x[2 * nv :]
     if not k:
         tau[:] = r
-        return OK
-    W = f64(tab[8], nv if w_kind == 1 else nv * nv)
-    tau_d = f64(tab[9], nv)
-    if not distribute(Jc, r, w_kind, W, tau_d, tau, lam):
-        return SINGULAR_CONTACTS
-    return OK
+    else:
+        W = f64(tab[8], nv if w_kind == 1 else nv * nv)
+        tau_d = f64(tab[9], nv)
+        if not distribute(Jc, r, w_kind, W, tau_d, tau, lam):
+            return SINGULAR_CONTACTS
+    return OK if np.isfinite(np.dot(tau, tau)) else NOT_FINITE

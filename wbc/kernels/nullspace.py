@@ -14,7 +14,8 @@ Jc M^-1 with contacts (`wbc.reduced`), else M^-1. With contacts, tau is then com
 by eq. (27) (`wbc.kernels.contacts.distribute`). Writes x = [qdd; tau; lambda], qdd
 and lambda those tau produces (`motion`, the forward dynamics); returns 0, or
 1 + the position of the level whose higher levels are singular, or -1 (M or
-Jc M^-1 Jc^T not positive definite), -2 (Jc W Jc^T not positive definite).
+Jc M^-1 Jc^T not positive definite), -2 (Jc W Jc^T not positive definite), -3 (tau
+is not finite: a target or state out of range overflowed).
 """
 
 from __future__ import annotations
@@ -206,6 +207,8 @@ def nullspace_tick(buf, R, groups, tab, damping, x):
         lam = np.empty(k)
         if not distribute(Jc, r, w_kind, W, f64(tab[9], nv), tau, lam):
             return -2
+    if not np.isfinite(np.dot(tau, tau)):
+        return -3
     if not motion(buf, nq, Jc, drift, x):
         return -1
     return 0

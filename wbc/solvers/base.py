@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import time
 import warnings
-import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from wbc.stack import Stack, StackEquations
 from wbc.task import TaskEquation
 
 T = TypeVar("T", bound=type)
+
 
 @dataclass(slots=True, eq=False)
 class Solution:
@@ -107,22 +107,18 @@ class Solution:
 
 #: solvers whose law cannot enforce constraints (they solve without them)
 IGNORES_CONSTRAINTS = frozenset({"fl", "nullspace"})
-# (id of a stack, solver) -> (weak reference to the stack, its number of constraints
-# when warned); an entry leaves with its stack
-_WARNED: dict[tuple[int, str], tuple[weakref.ref, int]] = {}
 
 
 def warn_ignored_constraints(solver: str, stack: Stack) -> None:
     """One ConstraintIgnoredWarning per stack and solver of `IGNORES_CONSTRAINTS` (again
-    when constraints are added); nothing for a stack without constraints."""
+    when constraints are added); nothing for a stack without constraints. The stack
+    keeps the number of constraints each solver warned about (`Stack.warned`)."""
     n = len(stack.constraints)
-    if not n or solver not in IGNORES_CONSTRAINTS:
+    if not n or stack.warned.get(solver) == n:
         return
-    key = (id(stack), solver)
-    seen = _WARNED.get(key)
-    if seen is not None and seen[1] == n and seen[0]() is stack:
+    stack.warned[solver] = n  # for the others too: `make_solution` then skips the call
+    if solver not in IGNORES_CONSTRAINTS:
         return
-    _WARNED[key] = (weakref.ref(stack, lambda _, key=key: _WARNED.pop(key, None)), n)
     names = ", ".join(f"{c.name} ({type(c).__name__})" for c in stack.constraints)
     warnings.warn(
         f"{solver} cannot enforce constraints and ignores {names}: Solution.violation "
@@ -141,20 +137,36 @@ def make_solution(
     status: str = "solved",
     iterations: int = 0,
     rows: Rows | None = None,
+    finite: bool = False,
 ) -> Solution:
     """A Solution from the decision vector x = [qdd; tau; lambda]; warns if `solver`
-    ignores the stack's constraints (`warn_ignored_constraints`)."""
-    if stack.constraints and solver in IGNORES_CONSTRAINTS:
+    ignores the stack's constraints (`warn_ignored_constraints`). Its torques must be
+    finite (NoSolutionFound, `torques_not_finite`), unless the caller's kernel checked
+    them (`finite`)."""
+    constraints = stack.constraints
+    if constraints and stack.warned.get(solver) != len(constraints):
         warn_ignored_constraints(solver, stack)
     nv = state.nv
     tau = x[nv : nv + state.na]
+    if not finite and not math.isfinite(tau.dot(tau)):  # overflow of a huge state or target
+        raise torques_not_finite(solver, tau)
     return Solution(
-        tau, status, 0.0, solver, iterations, x, equations, rows, tuple(stack.constraints), state
+        tau, status, 0.0, solver, iterations, x, equations, rows, tuple(constraints), state
+    )
+
+
+def torques_not_finite(solver: str, tau: np.ndarray) -> NoSolutionFound:
+    """The error of a solve whose torques are not finite (an overflow)."""
+    return NoSolutionFound(
+        f"{solver}: the torques are not finite ({tau.tolist()}); the state or a task"
+        " target is out of range",
+        status="non-finite",
     )
 
 
 class Solver(ABC):
-    """Base class: `solve` times `_solve`, which subclasses implement."""
+    """Base class: `solve` times `_solve`, which subclasses implement (their Solution
+    comes from `make_solution`, which refuses torques that are not finite)."""
 
     name: ClassVar[str] = "solver"
 
@@ -162,13 +174,6 @@ class Solver(ABC):
         """Torques realizing `stack` at `state` (see the subclass for the law)."""
         t0 = time.perf_counter()
         sol = self._solve(stack, state)
-        tau = sol.tau
-        if not math.isfinite(tau.dot(tau)):  # overflow of a huge state or target
-            raise NoSolutionFound(
-                f"{self.name}: the torques are not finite ({tau.tolist()}); the state or a"
-                " task target is out of range",
-                status="non-finite",
-            )
         sol.solve_time = time.perf_counter() - t0
         return sol
 
@@ -248,15 +253,20 @@ def _per_equations(compute: Callable) -> Callable:
     (equations are read-only by convention).
     """
 
+    last: list = [None, 0, None]  # the last call's list object, na and result
+
     def cached(torque: Sequence[Weighted], na: int):
         if not torque:
             return None, None
+        if torque is last[0] and na == last[1]:  # the same list (`_Layout.weighted_torque`)
+            return last[2]
         key = (compute, na, *[(id(eq), w, id(rw)) for eq, w, rw in torque])
         hit = _TORQUE_TERMS.get(key)
         if hit is None:
             if len(_TORQUE_TERMS) >= 64:  # tasks that build a new equation every tick
                 _TORQUE_TERMS.clear()
             hit = _TORQUE_TERMS[key] = (tuple(torque), compute(torque, na))
+        last[:] = torque, na, hit[1]
         return hit[1]
 
     cached.__doc__, cached.__name__ = compute.__doc__, compute.__name__

@@ -26,6 +26,7 @@ from wbc.solvers.base import (
     make_solution,
     register_solver,
     torque_norm,
+    torques_not_finite,
 )
 from wbc.stack import Stack, StackEquations
 
@@ -66,9 +67,11 @@ class FeedbackLinearization(Solver):
                 f"fl stack is singular: {self._rows(eqs, state)} has rank "
                 f"{np.linalg.matrix_rank(J)} < {nv}"
             )
+        if status == 3:  # NOT_FINITE
+            raise torques_not_finite(self.name, x[nv : 2 * nv])
         if status != 0:
             raise SingularStackError("Jc W Jc^T of the eq. (27) distribution is singular")
-        return make_solution(self.name, stack, state, eqs, x)
+        return make_solution(self.name, stack, state, eqs, x, finite=True)
 
     @staticmethod
     def _rows(eqs: StackEquations, state: State) -> str:

@@ -39,6 +39,7 @@ from wbc.solvers.base import (
     make_solution,
     register_solver,
     torque_norm,
+    torques_not_finite,
 )
 from wbc.stack import Stack
 
@@ -71,11 +72,11 @@ class NullspaceProjection(Solver):
         tab = self._tables(eqs, state, W, tau_d)
         status = self._kernel(state.buf, eqs.R, eqs.builtin, tab, self.damping, x)
         if status:
-            self._raise(status, eqs, state)
-        return make_solution(self.name, stack, state, eqs, x)
+            self._raise(status, eqs, state, x[nv : 2 * nv])
+        return make_solution(self.name, stack, state, eqs, x, finite=True)
 
     @staticmethod
-    def _raise(status: int, eqs, state: State) -> None:
+    def _raise(status: int, eqs, state: State, tau: np.ndarray) -> None:
         """The typed error of a kernel status (`wbc.kernels.nullspace`)."""
         if status > 0:
             levels = eqs._lay.levels
@@ -85,6 +86,8 @@ class NullspaceProjection(Solver):
                 f"nullspace: the levels above level {levels[status - 1][0].index} are "
                 f"singular ({above} rows): J M^-1 J^T is singular or not positive definite"
             )
+        if status == -3:
+            raise torques_not_finite("nullspace", tau)
         if status == -1:
             contact_dynamics(state)  # raises the error naming M or Jc M^-1 Jc^T
         raise SingularStackError("Jc W Jc^T of the eq. (27) distribution is singular")

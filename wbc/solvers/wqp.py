@@ -99,6 +99,7 @@ class QpSolver(Solver):
         self.backend = make_backend(backend, **backend_options)
         self.formulation = QpFormulation(regularization, distribution)
         self._plans: dict[tuple, tuple] = {}  # `_plan`
+        self._last_plan: tuple = (None, None, None, None)
 
     def _solve(self, stack: Stack, state: State) -> Solution:
         """The cascade of `_level_terms` (wqp: one level), each level with the higher
@@ -152,6 +153,9 @@ class QpSolver(Solver):
         per layout, active contacts and torque equations (their W are cached per
         equation, and the entry keeps the objects whose ids are its key)."""
         torque, na = eqs.torque, state.na
+        last = self._last_plan  # the common case: as the last tick (`weighted_torque`)
+        if last[0] is eqs._lay and last[1] is state.contact_set and last[2] is torque:
+            return last[3]
         key = (id(eqs._lay), id(state.contact_set), *[id(eq) for eq, _, _ in torque])
         hit = self._plans.get(key)
         if hit is None:
@@ -167,6 +171,7 @@ class QpSolver(Solver):
                              Jt.shape[0], memory.address(arrays[2])])  # fmt: skip
             table = (np.array(rows, dtype=np.int64), tuple(keep))
             hit = self._plans[key] = (dist, terms, table)
+        self._last_plan = (eqs._lay, state.contact_set, torque, hit)
         return hit
 
 

@@ -246,7 +246,11 @@ def time_wbc(scenario: Any, solvers: list[str], samples: int, warmup: int) -> di
     with collector_paused():
         timed = time_solvers(scenario, solvers, samples, warmup)
     single = {name: timed[name]["phases"]["single"] for name in solvers}
-    return {"solvers": single, "model_update_all_phases": timed["model_update"]}
+    return {
+        "solvers": single,
+        "model_update_all_phases": timed["model_update"],
+        "set_targets_all_phases": timed["set_targets"],
+    }
 
 
 def wbc_torques(scenario: Any, solver: str, k: int) -> np.ndarray:
@@ -328,6 +332,10 @@ def print_table(r: dict[str, Any]) -> None:
     u = r["wbc"]["model_update_all_phases"]
     print(f"{'(wbc update)':<14}{u['median_us']:>9.1f}{u['p99_us']:>9.1f}{u['max_us']:>9.1f}"
           f"{u['cpu_median_us']:>9.1f}  RobotModel.update alone, both phases")  # fmt: skip
+    tg = r["wbc"]["set_targets_all_phases"]
+    print(f"{'(wbc targets)':<14}{tg['median_us']:>9.1f}{tg['p99_us']:>9.1f}{tg['max_us']:>9.1f}"
+          f"{'':>9}  the 3 tasks' targets and rates, outside wbc's step (TSID's "
+          f"references are inside its step: {p['stages']['references']:.1f})")  # fmt: skip
     st = p["stages"]
     print("TSID stages, medians [us]: " + ", ".join(f"{k} {v:.1f}" for k, v in st.items())
           + f"; {p['failures']} solves not optimal")  # fmt: skip

@@ -67,16 +67,29 @@ class _Target:
     (None: no position error), `target_vel` v_d and `target_acc` a_d (None: 0)."""
 
     def __set_name__(self, owner: type, name: str) -> None:
-        self.name, self.attr = name, "_" + name
+        self.name, self.attr, self.index = name, "_" + name, _TARGETS.index(name)
 
     def __get__(self, task: _TrackingTask | None, owner: type | None = None) -> object:
         return self if task is None else getattr(task, self.attr)
 
     def __set__(self, task: _TrackingTask, value: object) -> None:
-        a = task._reference(self.name, value)
+        k = task.dim
+        # what a control loop sets every tick, a float64 (k,) array, taken in ~0.5 us
+        # unless `_reference` is a subclass's; a non-finite sum (NaN, inf, or an
+        # overflow of finite entries) goes the checked way, which says which
+        if (
+            type(value) is np.ndarray
+            and value.dtype is _F64
+            and value.shape == (k,)
+            and type(task)._reference is _TrackingTask._reference
+            and math.isfinite(sum(value.tolist()))
+        ):
+            a = value.copy()
+        else:
+            a = task._reference(self.name, value)
         setattr(task, self.attr, a)
         # kernel_params: (has target, has rate, has acceleration, p_d, v_d, a_d)
-        i, k = _TARGETS.index(self.name), task.dim
+        i = self.index
         p = task.kernel_params
         p[i] = a is not None
         p[3 + i * k : 3 + (i + 1) * k] = 0.0 if a is None else a

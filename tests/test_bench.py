@@ -41,6 +41,7 @@ def test_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
     for key in ("cpu", "cores", "python", "numpy", "pinocchio", "proxsuite"):
         assert key in out["machine"]
     assert out["model_update"]["median_us"] > 0
+    assert 0 < out["set_targets"]["median_us"] <= out["set_targets"]["max_us"]
     floor = out["floor"]["fl_single_fused"]
     assert 0 < floor["median_us"] <= floor["p90_us"]
     assert "skipped" in out["simulator"] and "skipped" in out["walk"]

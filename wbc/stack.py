@@ -337,6 +337,7 @@ class Stack:
         self._sorted: tuple[Level, ...] = ()
         self._toggling: tuple[Task, ...] = ()
         self._layouts: dict[tuple[bool, ...], _Layout] = {}
+        self._by_name: dict[str, Task] = {}
         self.constraints: list[Constraint] = []
         #: solver name -> number of constraints it warned it ignores (`wbc.solvers.base`)
         self.warned: dict[str, int] = {}
@@ -411,6 +412,7 @@ class Stack:
         # tasks whose activity can change per tick (they override `Task.is_active`)
         self._toggling = tuple(t for t in self.tasks if type(t).is_active is not Task.is_active)
         self._layouts: dict[tuple[bool, ...], _Layout] = {}
+        self._by_name = {t.name: t for t in self.tasks}  # `task`
 
     @property
     def levels(self) -> tuple[Level, ...]:
@@ -424,10 +426,10 @@ class Stack:
 
     def task(self, name: str) -> Task:
         """The task `name`; raises UnknownNameError listing the stack's tasks."""
-        for t in self.tasks:
-            if t.name == name:
-                return t
-        raise UnknownNameError("task", name, [t.name for t in self.tasks])
+        try:
+            return self._by_name[name]
+        except (KeyError, TypeError):  # TypeError: an unhashable name
+            raise UnknownNameError("task", name, [t.name for t in self.tasks]) from None
 
     def compute(self, state: State) -> StackEquations:
         """Linearize every active task at `state` (`StackEquations`; empty levels dropped).

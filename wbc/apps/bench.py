@@ -277,7 +277,9 @@ def time_solvers(
     solver (the tail shows slow QP solves; it also catches garbage-collection pauses).
 
     Solver by solver, as a controller runs one, over the state sequences of both
-    phases; "model_update" times `RobotModel.update` alone the same way. Wall time
+    phases; "model_update" times `RobotModel.update` alone the same way, and
+    "set_targets" the tasks' new targets and rates of each state (`Scenario.set_targets`,
+    done before each step and outside its time, as a controller's references). Wall time
     (perf_counter) is the figure; the median of the thread's CPU time is beside it.
     After every step a fixed numpy workload is timed too ("reference_us": 20 products
     ``A @ A`` of 5 x 5 matrices): it gauges how loaded the machine was during that
@@ -287,6 +289,7 @@ def time_solvers(
     A = np.eye(5) + 0.01
     clock, thread = time.perf_counter_ns, time.thread_time_ns
     out: dict[str, Any] = {}
+    targets: list[int] = []
     for name in ["model_update", *names]:
         solver = None if name == "model_update" else get_solver(name)
         all_ns: list[int] = []
@@ -298,7 +301,10 @@ def time_solvers(
             ns, cpu, failures = [], [], 0
             for i in range(warmup + samples):
                 q, v, contacts = seq[i % len(seq)]
+                t0 = clock()
                 scenario.set_targets(phase, i % len(seq))
+                if i >= warmup and solver is None:
+                    targets.append(clock() - t0)
                 c0, t0 = thread(), clock()
                 state = robot.update(q, v, contacts)
                 if solver is not None:
@@ -320,6 +326,7 @@ def time_solvers(
         out[name] = {**_stats(all_ns, all_cpu), "reference_us": _percentile_us(ref, 50)}
         if solver is not None:
             out[name]["phases"] = phases
+    out["set_targets"] = _stats(targets, targets)
     return out
 
 

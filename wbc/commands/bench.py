@@ -85,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     result: dict[str, Any] = {
         "samples": samples,
         "model_update": timed.pop("model_update"),
+        "set_targets": timed.pop("set_targets"),
         "solvers": timed,
         "floor": {"fl_single_fused": floor},
         "machine": machine(),
@@ -123,6 +124,9 @@ def run(args: argparse.Namespace) -> int:
             ref = f"{r['reference_us']:>6.1f}" if phase == "all" else ""
             values = "".join(f"{p[c]:>10.1f}" for c in cols)
             print(f"{name:<12} {phase:>8}{values} {ref}{fail}")
+    tg = result["set_targets"]
+    print(f"{'set targets':<12} {'all':>8}{tg['median_us']:>10.1f}{tg['p90_us']:>10.1f}"
+          "   (the tasks' targets and rates, before each step, not in its time)")  # fmt: skip
     fused = result["floor"]["fl_single_fused"]
     print(f"{'fl fused':<12} {'single':>8}{fused['median_us']:>10.1f}{fused['p90_us']:>10.1f}"
           "   (floor: the same step by hand, no framework; see fused_fl_single)")  # fmt: skip

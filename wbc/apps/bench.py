@@ -281,9 +281,11 @@ def time_solvers(
     "set_targets" the tasks' new targets and rates of each state (`Scenario.set_targets`,
     done before each step and outside its time, as a controller's references). Wall time
     (perf_counter) is the figure; the median of the thread's CPU time is beside it.
-    After every step a fixed numpy workload is timed too ("reference_us": 20 products
-    ``A @ A`` of 5 x 5 matrices): it gauges how loaded the machine was during that
-    solver's run.
+    After each solver's steps a fixed numpy workload is timed ("reference_us": 20
+    products ``A @ A`` of 5 x 5 matrices, 200 times): it gauges how loaded the machine
+    was around that solver's run. It runs apart from the steps: interleaved with them
+    it made every step ~2.5 us slower (a colder cache), which TSID's loop
+    (`benchmarks/tsid_peer.py`) does not pay either.
     """
     robot = scenario.robot
     A = np.eye(5) + 0.01
@@ -313,16 +315,17 @@ def time_solvers(
                     except NoSolutionFound:
                         failures += 1
                 t1, c1 = clock(), thread()
-                for _ in range(20):
-                    A @ A
-                t2 = clock()
                 if i >= warmup:
                     ns.append(t1 - t0)
                     cpu.append(c1 - c0)
-                    ref.append(t2 - t1)
             phases[phase] = {**_stats(ns, cpu), "failures": failures}
             all_ns += ns
             all_cpu += cpu
+        for _ in range(200):
+            t1 = clock()
+            for _ in range(20):
+                A @ A
+            ref.append(clock() - t1)
         out[name] = {**_stats(all_ns, all_cpu), "reference_us": _percentile_us(ref, 50)}
         if solver is not None:
             out[name]["phases"] = phases

@@ -747,7 +747,8 @@ def test_proxqp_backend_settings_and_limits() -> None:
         for bad in (0, 10**7 + 1):
             with pytest.raises(InvalidParameterError, match=key):
                 ProxqpBackend(**{key: bad})
-    assert make_backend().name == "proxqp"
+    assert make_backend().name == "daqp"  # the solvers' default too
+    assert get_solver("wqp").backend.name == get_solver("hqp").backend.name == "daqp"
 
 
 def test_proxqp_iterations_are_summed_over_the_cold_retries() -> None:

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from wbc.solvers.base import register_solver, torque_quadratic
+from wbc.solvers.qp_backends import DEFAULT_BACKEND
 from wbc.solvers.qp_formulation import _NO_JT
 from wbc.solvers.wqp import QpSolver
 from wbc.stack import LevelEquations
@@ -60,7 +61,7 @@ class HierarchicalQP(QpSolver):
     """
 
     def __init__(
-        self, backend: str = "daqp", *args: Any, warm_start: bool = False, **options: Any
+        self, backend: str = DEFAULT_BACKEND, *args: Any, warm_start: bool = False, **options: Any
     ) -> None:
         if isinstance(backend, str) and backend in ("daqp", "proxqp"):
             options["warm_start"] = warm_start

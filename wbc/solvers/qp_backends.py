@@ -481,11 +481,14 @@ def available_backends() -> list[str]:
     return sorted({"daqp", "proxqp", *names, *(f"qpsolvers:{n}" for n in names)})
 
 
+#: the QP backend of `wqp` and `hqp` (and of `make_backend`) unless one is named
+DEFAULT_BACKEND = "daqp"
+
+
 def make_backend(
-    name: str = "proxqp", **options: Any
+    name: str = DEFAULT_BACKEND, **options: Any
 ) -> DaqpBackend | ProxqpBackend | QpsolversBackend:
-    """The backend `name` with its options; UnknownNameError lists the available ones.
-    (The solvers' default is "daqp"; this function's stays "proxqp".)"""
+    """The backend `name` with its options; UnknownNameError lists the available ones."""
     if not isinstance(name, str):
         raise UnknownNameError("QP backend", repr(name), available_backends())
     if name == "daqp":

@@ -55,6 +55,7 @@ from wbc.kernels import memory
 from wbc.model import State
 from wbc.solvers.base import Solution, Solver, make_solution, register_solver, torque_quadratic
 from wbc.solvers.qp_backends import (
+    DEFAULT_BACKEND,
     DaqpBackend,
     ProxqpBackend,
     QpProblem,
@@ -91,7 +92,7 @@ class QpSolver(Solver):
 
     def __init__(
         self,
-        backend: str = "daqp",
+        backend: str = DEFAULT_BACKEND,
         regularization: float | Sequence[float] = (1e-10, 0.0, 0.0),
         distribution: float = 1e-4,
         **backend_options: Any,

@@ -155,8 +155,7 @@ def _vector(name: str, value: object, n: int) -> np.ndarray:
 
 def _damping(value: float | Sequence[float], n: int) -> np.ndarray:
     """Joint damping [N m s/rad] per actuated coordinate (a number or (n,)), each >= 0."""
-    d = checks.vector("damping", value, n, minimum=0.0)
-    return d
+    return checks.vector("damping", value, n, minimum=0.0)
 
 
 def _integrator(value: str | Integrator) -> Integrator:

@@ -34,6 +34,7 @@ KERNEL_MODULES = (
     "wbc.kernels.fl",
     "wbc.kernels.nullspace",
     "wbc.kernels.qp",
+    "wbc.kernels.limits",
     "wbc.tasks.kernels",
     "wbc.tasks.paper_kernels",
     "wbc.tasks.walking_kernels",

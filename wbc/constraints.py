@@ -34,8 +34,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from wbc import checks
+from wbc import checks, compiled
 from wbc.exceptions import InvalidParameterError, UnknownNameError
+from wbc.kernels import memory
 from wbc.model import Contact, State
 from wbc.registry import TypeRegistry
 
@@ -320,48 +321,6 @@ class CopLimit(ContactConstraint):
 NO_LIMIT = 1e10
 
 
-def _upper_position_bound(q: np.ndarray, v: np.ndarray, q_max: np.ndarray, dt: float) -> np.ndarray:
-    """The largest qdd [rad/s^2] (per entry) whose constant-acceleration motion
-    q(t) = q + v t + qdd t^2 / 2 stays <= q_max on [0, dt] (del Prete 2018, TSID):
-
-        qdd <= 2 (q_max - q - dt v) / dt^2           the position after dt, unless the
-        qdd <= min(-v^2 / (2 (q_max - q)), -v / dt)   joint stops within dt (v > 0 and
-                                                      the first bound <= -v / dt): the
-                                                      peak q - v^2 / (2 qdd) <= q_max
-    At or beyond q_max with v > 0 the joint must stop: qdd <= -v / dt. +inf where
-    q_max is."""
-    gap = q_max - q
-    stop = v * (-1.0 / dt)
-    bound = (gap - dt * v) * (2.0 / (dt * dt))
-    near = (v > 0.0) & (bound <= stop)  # the joint stops within dt (rare: near a limit)
-    if near.any():
-        g, s, w = gap[near], stop[near], v[near]
-        bound[near] = np.minimum(np.divide(-w * w, 2.0 * g, out=s.copy(), where=g > 0.0), s)
-    return bound
-
-
-def _upper_viability_bound(
-    q: np.ndarray, v: np.ndarray, q_max: np.ndarray, a_max: np.ndarray, dt: float
-) -> np.ndarray:
-    """The largest qdd after which the joint can still stop before q_max braking at
-    a_max [rad/s^2] (TSID's viability bound): with v1 = v + dt qdd and
-    q1 = q + dt v + dt^2 qdd / 2,
-
-        v1 <= sqrt(2 a_max (q_max - q1))    (or v1 <= 0: qdd <= -v / dt always allowed),
-
-    the larger root of dt^2 qdd^2 + (2 dt v + a_max dt^2) qdd + v^2 - 2 a_max (q_max -
-    q - dt v) = 0. +inf where q_max or a_max is."""
-    finite = np.isfinite(q_max) & np.isfinite(a_max)
-    a = np.where(finite, a_max, 0.0)
-    gap = np.where(finite, q_max - q - dt * v, 0.0)
-    b = 2.0 * dt * v + a * (dt * dt)
-    delta = b * b - (4.0 * dt * dt) * (v * v - 2.0 * a * gap)
-    stop = v * (-1.0 / dt)
-    root = (np.sqrt(np.maximum(delta, 0.0)) - b) / (2.0 * dt * dt)
-    bound = np.maximum(np.where(delta >= 0.0, root, stop), stop)
-    return np.where(finite, bound, np.inf)
-
-
 def _limit_values(name: str, value: float | Sequence[float] | None) -> np.ndarray | None:
     """A user's limit: None, or a number or 1-D array (+-inf allowed, NaN not)."""
     return None if value is None else _bounds(name, value, np.inf)
@@ -376,7 +335,8 @@ class _JointTable(NamedTuple):
     """What `JointLimits` needs of one robot, per side (the upper limits of the n rows'
     coordinates, then their lower limits as upper limits of -q): each side's velocity
     and q index (0 where the coordinate has no position limit), its sign and limits,
-    whether any side has a viability bound, and the rows' A per nx."""
+    whether any side has a viability bound, the rows' A per nx, and the table of
+    `wbc.kernels.limits` pointing to those arrays."""
 
     n: int
     v_index: np.ndarray
@@ -387,6 +347,7 @@ class _JointTable(NamedTuple):
     a_max: np.ndarray
     viable: bool
     A: dict[int, np.ndarray]
+    tab: np.ndarray
 
 
 @register_constraint("joint_limits")
@@ -462,6 +423,7 @@ class JointLimits(Constraint):
                     f"got lower={self.lower}, upper={self.upper}"
                 )
         self._tables: dict[int, tuple[Any, _JointTable]] = {}
+        self._kernel = compiled.kernel("wbc.kernels.limits:joint_limit_bounds")
         self._freeze()
 
     def table(self, state: State) -> _JointTable:
@@ -539,28 +501,19 @@ class JointLimits(Constraint):
         two = np.concatenate((rows, rows))
         q_max = np.concatenate((hi[rows], -lo[rows]))
         viable = bool(np.any(np.isfinite(q_max) & np.isfinite(acc[two])))
-        return _JointTable(rows.size, two, np.maximum(q_of_v[two], 0),
-                           np.repeat((1.0, -1.0), rows.size), q_max, vel[two], acc[two],
-                           viable, {})  # fmt: skip
+        arrays = (two, np.maximum(q_of_v[two], 0), np.repeat((1.0, -1.0), rows.size),
+                  q_max, vel[two], acc[two])  # fmt: skip
+        arrays = tuple(checks.readonly(np.ascontiguousarray(a)) for a in arrays)
+        tab = np.array([rows.size, viable, *map(memory.address, arrays)], dtype=np.int64)
+        return _JointTable(rows.size, *arrays, viable, {}, tab)
 
     def bounds(self, state: State) -> tuple[np.ndarray, np.ndarray]:
         """The bounds (lo, hi) on qdd of the limited coordinates at `state` [rad/s^2]
-        (the tightest of the class docstring's, conflicts resolved)."""
+        (the tightest of the class docstring's, conflicts resolved), in one kernel call
+        (`wbc.kernels.limits`)."""
         t = self.table(state)
-        dt = self.dt
-        q = state.q[t.q_index] * t.sign
-        v = state.v[t.v_index] * t.sign
-        pos = _upper_position_bound(q, v, t.q_max, dt)
-        up = np.minimum(np.minimum(pos, (t.v_max - v) * (1.0 / dt)), t.a_max)
-        if t.viable:
-            up = np.minimum(up, _upper_viability_bound(q, v, t.q_max, t.a_max, dt))
-        n = t.n
-        hi, lo = up[:n], -up[n:]
-        conflict = lo > hi
-        if conflict.any():  # TSID: the upper bound if it is the position one, else the lower
-            keep = conflict & (hi == pos[:n])
-            lo = np.where(keep, hi, lo)
-            hi = np.where(conflict & ~keep, lo, hi)
+        lo, hi = np.empty(t.n), np.empty(t.n)
+        self._kernel(state.buf, state.layout.nq, t.tab, self.dt, lo, hi)
         return lo, hi
 
     def rows(self, state: State) -> Rows:

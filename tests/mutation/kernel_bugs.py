@@ -58,6 +58,11 @@ BUGS = [
     ("wbc/kernels/qp.py", "            lr0, lr1 = ltab[i - 1, 0], ltab[i - 1, 1]",
      "            lr0, lr1 = ltab[i - 1, 0], ltab[i - 1, 0]",
      ["tests/test_qp_kernels.py"], "hqp in one call: the previous level not locked"),
+    ("wbc/kernels/limits.py", "        peak = (-v * v) / (2.0 * gap) if gap > 0.0 else stop",
+     "        peak = (-v * v) / gap if gap > 0.0 else stop",
+     ["tests/test_limit_kernel.py"], "joint limits: the stopping bound without its factor 2"),
+    ("wbc/kernels/limits.py", "            if h == pos[i]:", "            if h != pos[i]:",
+     ["tests/test_limit_kernel.py"], "joint limits: TSID's conflict resolution inverted"),
 ]
 
 

@@ -178,6 +178,13 @@ class RowPlan:
         rows = [r for r in rows if r[0].shape[0]]
         if not rows:
             return np.zeros((0, nx)), _EMPTY, _EMPTY
+        if len(rows) == 1:  # the common case (e.g. JointLimits): no concatenation
+            C, lo, hi = rows[0]
+            return (
+                np.ascontiguousarray(C, dtype=float),
+                np.asarray(lo, float),
+                np.asarray(hi, float),
+            )
         C = np.ascontiguousarray(np.concatenate([r[0] for r in rows]), dtype=float)
         lo = np.concatenate([np.asarray(r[1], float) for r in rows])
         hi = np.concatenate([np.asarray(r[2], float) for r in rows])

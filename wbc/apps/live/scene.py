@@ -125,16 +125,18 @@ class RobotScene:
         self.push = scene.add_cylinder(
             "/world/push", radius=0.02, height=1.0, color=(200, 30, 30), visible=False
         )
-        self.path = [
-            scene.add_icosphere(
-                f"/world/path/{k}",
-                radius=0.012,
-                color=(150, 60, 170),
-                subdivisions=1,
-                visible=False,
-            )
-            for k in range(path_points)
-        ]
+        # the path as one point cloud: one message per frame, where a node per sample
+        # cost one each (and the scene's update ~40 % more)
+        self.path = scene.add_point_cloud(
+            "/world/path",
+            points=np.zeros((path_points, 3), dtype=np.float32),
+            colors=(150, 60, 170),
+            point_size=0.024,
+            point_shape="circle",
+            precision="float32",
+            visible=False,
+        )
+        self._path_xyz = np.zeros((path_points, 3), dtype=np.float32)
         self._f_max = 2.0 * p.total_mass * p.gravity  # colour scale: twice the weight [N]
         self._visible = True
 
@@ -180,10 +182,11 @@ class RobotScene:
             trunk_com = hip + p.com_ratio * p.trunk_length * e[4]
             self._line(self.push, trunk_com - snap.push / 1000.0, trunk_com, y=-0.15)
         path = snap.swing_path
-        for k, handle in enumerate(self.path):
-            if path is not None:
-                handle.position = _xyz(path[k], _Y_LEG[swing])
-            handle.visible = path is not None
+        if path is not None:
+            xyz = self._path_xyz
+            xyz[:, 0], xyz[:, 1], xyz[:, 2] = path[:, 0], _Y_LEG[swing], path[:, 1]
+            self.path.points = xyz
+        self.path.visible = path is not None
 
     def _show(self, visible: bool) -> None:
         """Show or hide the robot's nodes (the springs, push and path have their own
@@ -194,7 +197,7 @@ class RobotScene:
         for handle in (*self.segments.values(), self.trunk, self.com):
             handle.visible = visible
         if not visible:
-            for handle in (*self.springs, self.push, *self.path):
+            for handle in (*self.springs, self.push, self.path):
                 handle.visible = False
 
     @staticmethod

@@ -29,6 +29,20 @@ from wbc.kernels.memory import f64, i64_2d
 from wbc.kernels.rows import builtin_rows
 
 
+@jit("float64[:, ::1](float64[:, ::1], float64[:, ::1])")
+def _jc_times(Jc, B):
+    """Jc B (k, k) for B (nv, k): Jc M^-1 Jc^T when B = M^-1 Jc^T."""
+    k, nv = Jc.shape
+    S = np.empty((k, k))
+    for a in range(k):
+        for c in range(k):
+            s = 0.0
+            for j in range(nv):
+                s += Jc[a, j] * B[j, c]
+            S[a, c] = s
+    return S
+
+
 @jit("void(float64[::1], int64, float64[:, ::1], float64[::1], float64[:, ::1])")
 def constrained_inverse_inertia(buf, nq, Jc, drift, out):
     """out = Mc^-1 (nv, nv) (module docstring); out[0, 0] = NaN when M or Jc M^-1 Jc^T
@@ -53,13 +67,7 @@ def constrained_inverse_inertia(buf, nq, Jc, drift, out):
             for j in range(nv):
                 s += out[i, j] * Jc[c, j]
             B[i, c] = s
-    S = np.empty((k, k))
-    for a in range(k):
-        for c in range(k):
-            s = 0.0
-            for j in range(nv):
-                s += Jc[a, j] * B[j, c]
-            S[a, c] = s
+    S = _jc_times(Jc, B)
     if not cholesky(S):
         out[0, 0] = np.nan
         return
@@ -129,18 +137,13 @@ def motion(buf, nq, Jc, drift, x):
         cholesky_solve(L, B)
         Mf = f.copy()
         cholesky_solve(L, Mf)
-        S = np.empty((k, k))
+        S = _jc_times(Jc, B)
         r = np.empty((k, 1))
         for a in range(k):
             s = drift[a]
             for j in range(nv):
                 s += Jc[a, j] * Mf[j, 0]
             r[a, 0] = -s
-            for c in range(k):
-                s = 0.0
-                for j in range(nv):
-                    s += Jc[a, j] * B[j, c]
-                S[a, c] = s
         if not cholesky(S):
             return False
         cholesky_solve(S, r)  # lambda

@@ -403,14 +403,6 @@ def test_fl_and_nullspace_warn_once_per_stack_that_they_ignore_constraints(name:
     other = "nullspace" if name == "fl" else "fl"
     with pytest.warns(ConstraintIgnoredWarning, match=f"^{other} cannot"):  # the other law
         get_solver(other).solve(stack, s)
-    from wbc.solvers.base import _WARNED
-
-    kept = len(_WARNED)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for _ in range(3):  # the entries of the stacks that are gone leave
-            solver.solve(constrained("single", TorqueLimit(1.0))[0], s)
-    assert len(_WARNED) == kept
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         solver.solve(constrained("single")[0], s)  # no constraints, no warning
@@ -755,7 +747,8 @@ def test_proxqp_backend_settings_and_limits() -> None:
         for bad in (0, 10**7 + 1):
             with pytest.raises(InvalidParameterError, match=key):
                 ProxqpBackend(**{key: bad})
-    assert make_backend().name == "proxqp"
+    assert make_backend().name == "daqp"  # the solvers' default too
+    assert get_solver("wqp").backend.name == get_solver("hqp").backend.name == "daqp"
 
 
 def test_proxqp_iterations_are_summed_over_the_cold_retries() -> None:

@@ -14,7 +14,8 @@ Jc M^-1 with contacts (`wbc.reduced`), else M^-1. With contacts, tau is then com
 by eq. (27) (`wbc.kernels.contacts.distribute`). Writes x = [qdd; tau; lambda], qdd
 and lambda those tau produces (`motion`, the forward dynamics); returns 0, or
 1 + the position of the level whose higher levels are singular, or -1 (M or
-Jc M^-1 Jc^T not positive definite), -2 (Jc W Jc^T not positive definite).
+Jc M^-1 Jc^T not positive definite), -2 (Jc W Jc^T not positive definite), -3 (tau
+is not finite: a target or state out of range overflowed).
 """
 
 from __future__ import annotations
@@ -26,6 +27,20 @@ from wbc.kernels.contacts import contact_rows, distribute
 from wbc.kernels.linalg import cholesky, cholesky_solve
 from wbc.kernels.memory import f64, i64_2d
 from wbc.kernels.rows import builtin_rows
+
+
+@jit("float64[:, ::1](float64[:, ::1], float64[:, ::1])")
+def _jc_times(Jc, B):
+    """Jc B (k, k) for B (nv, k): Jc M^-1 Jc^T when B = M^-1 Jc^T."""
+    k, nv = Jc.shape
+    S = np.empty((k, k))
+    for a in range(k):
+        for c in range(k):
+            s = 0.0
+            for j in range(nv):
+                s += Jc[a, j] * B[j, c]
+            S[a, c] = s
+    return S
 
 
 @jit("void(float64[::1], int64, float64[:, ::1], float64[::1], float64[:, ::1])")
@@ -52,13 +67,7 @@ def constrained_inverse_inertia(buf, nq, Jc, drift, out):
             for j in range(nv):
                 s += out[i, j] * Jc[c, j]
             B[i, c] = s
-    S = np.empty((k, k))
-    for a in range(k):
-        for c in range(k):
-            s = 0.0
-            for j in range(nv):
-                s += Jc[a, j] * B[j, c]
-            S[a, c] = s
+    S = _jc_times(Jc, B)
     if not cholesky(S):
         out[0, 0] = np.nan
         return
@@ -128,18 +137,13 @@ def motion(buf, nq, Jc, drift, x):
         cholesky_solve(L, B)
         Mf = f.copy()
         cholesky_solve(L, Mf)
-        S = np.empty((k, k))
+        S = _jc_times(Jc, B)
         r = np.empty((k, 1))
         for a in range(k):
             s = drift[a]
             for j in range(nv):
                 s += Jc[a, j] * Mf[j, 0]
             r[a, 0] = -s
-            for c in range(k):
-                s = 0.0
-                for j in range(nv):
-                    s += Jc[a, j] * B[j, c]
-                S[a, c] = s
         if not cholesky(S):
             return False
         cholesky_solve(S, r)  # lambda
@@ -206,6 +210,8 @@ def nullspace_tick(buf, R, groups, tab, damping, x):
         lam = np.empty(k)
         if not distribute(Jc, r, w_kind, W, f64(tab[9], nv), tau, lam):
             return -2
+    if not np.isfinite(np.dot(tau, tau)):
+        return -3
     if not motion(buf, nq, Jc, drift, x):
         return -1
     return 0

@@ -76,6 +76,7 @@ from wbc.kernels import memory
 from wbc.model import State
 from wbc.solvers.base import Solution, Solver, make_solution, register_solver, torque_quadratic
 from wbc.solvers.qp_backends import (
+    DEFAULT_BACKEND,
     DaqpBackend,
     ProxqpBackend,
     QpProblem,
@@ -112,7 +113,7 @@ class QpSolver(Solver):
 
     def __init__(
         self,
-        backend: str = "daqp",
+        backend: str = DEFAULT_BACKEND,
         regularization: float | Sequence[float] = (1e-10, 0.0, 0.0),
         distribution: float = 1e-4,
         force_regularization: float | None = None,
@@ -121,6 +122,7 @@ class QpSolver(Solver):
         self.backend = make_backend(backend, **backend_options)
         self.formulation = QpFormulation(regularization, distribution, force_regularization)
         self._plans: dict[tuple, tuple] = {}  # `_plan`
+        self._last_plan: tuple = (None, None, None, None)
 
     def set_force_reference(
         self, contact: str, force: Any = None, weight: float | None = None
@@ -184,6 +186,9 @@ class QpSolver(Solver):
         per layout, active contacts and torque equations (their W are cached per
         equation, and the entry keeps the objects whose ids are its key)."""
         torque, na = eqs.torque, state.na
+        last = self._last_plan  # the common case: as the last tick (`weighted_torque`)
+        if last[0] is eqs._lay and last[1] is state.contact_set and last[2] is torque:
+            return last[3]
         key = (id(eqs._lay), id(state.contact_set), *[id(eq) for eq, _, _ in torque])
         hit = self._plans.get(key)
         if hit is None:
@@ -199,6 +204,7 @@ class QpSolver(Solver):
                              Jt.shape[0], memory.address(arrays[2])])  # fmt: skip
             table = (np.array(rows, dtype=np.int64), tuple(keep))
             hit = self._plans[key] = (dist, terms, table)
+        self._last_plan = (eqs._lay, state.contact_set, torque, hit)
         return hit
 
 

@@ -12,7 +12,8 @@
     would mix tangent spaces); four `aba` per step.
 
 * `FloatingBasePlant`: a free-flyer robot standing on rigid surface contacts, each a
-  frame with a rectangular sole and a friction coefficient (`SurfaceContact`). Every
+  frame with a rectangular sole and a friction coefficient (`wbc.contacts.SurfaceContact`,
+  the controller's own contact type; the plant reads its frame, length, width, mu). Every
   contact is a 6-D constraint that welds the frame to where it was established
   (`establish`): pinocchio's constraint dynamics (`pin.RigidConstraintModel` of type
   CONTACT_6D in the frame's LOCAL axes, `pin.initConstraintDynamics`,
@@ -66,6 +67,7 @@ import numpy as np
 import pinocchio as pin
 
 from wbc import checks
+from wbc.contacts import SurfaceContact
 from wbc.exceptions import (
     InvalidParameterError,
     ShapeError,
@@ -258,29 +260,6 @@ class FixedBasePlant:
         v = _vector("v", v, self.nv)
         M = _symmetric(pin.crba(self.model, self.data, q))
         return float(0.5 * v @ M @ v + pin.computePotentialEnergy(self.model, self.data, q))
-
-
-@dataclass(frozen=True)
-class SurfaceContact:
-    """A rigid surface contact: a frame with a rectangular sole in its x-y plane.
-
-    Attributes:
-        frame: the contact frame (its z axis the sole's outward normal, into the robot).
-        length: sole length L along the frame's x [m] (> 0), centred on the frame.
-        width: sole width W along the frame's y [m] (> 0), centred on the frame.
-        mu: Coulomb friction coefficient (> 0).
-    """
-
-    frame: str
-    length: float
-    width: float
-    mu: float
-
-    def __post_init__(self) -> None:
-        checks.text("frame", self.frame)
-        for key, unit in (("length", "[m]"), ("width", "[m]"), ("mu", "")):
-            value = checks.positive(f"contact {self.frame!r}: {key}", getattr(self, key), unit)
-            object.__setattr__(self, key, value)
 
 
 @dataclass(frozen=True)

@@ -102,12 +102,13 @@ class SurfaceContact:
     def __post_init__(self) -> None:
         checks.text("contact frame", self.frame)
         set_ = object.__setattr__
-        set_(self, "length", _size("length", self.length))
-        set_(self, "width", _size("width", self.width))
-        set_(self, "mu", checks.positive("mu", self.mu))
-        set_(self, "f_min", checks.nonnegative("f_min", self.f_min, "[N]"))
+        who = f"contact {self.frame!r}: "  # the errors name the contact
+        set_(self, "length", _size(who + "length", self.length))
+        set_(self, "width", _size(who + "width", self.width))
+        set_(self, "mu", checks.positive(who + "mu", self.mu))
+        set_(self, "f_min", checks.nonnegative(who + "f_min", self.f_min, "[N]"))
         if self.f_max is not None:
-            set_(self, "f_max", checks.positive("f_max", self.f_max, "[N]"))
+            set_(self, "f_max", checks.positive(who + "f_max", self.f_max, "[N]"))
             if self.f_min > self.f_max:
                 raise InvalidParameterError(
                     f"{self.frame}: f_min must be <= f_max, got f_min={self.f_min!r} > "

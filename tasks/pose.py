@@ -102,17 +102,18 @@ class _FrameLogTask(_TrackingTask):
     def __init__(
         self,
         name: str,
+        *,
         frame: str,
-        mask: Sequence[float] | None,
-        reference_frame: str,
-        kp: Gain,
-        kd: Gain,
-        force_kp: Gain,
-        force_kd: Gain,
-        target: object,
-        target_vel: object,
-        target_acc: object,
-        weights: object,
+        target: object = None,
+        target_vel: object = None,
+        target_acc: object = None,
+        mask: Sequence[float] | None = None,
+        reference_frame: str = "local",
+        kp: Gain = 0.0,
+        kd: Gain = 0.0,
+        force_kp: Gain = 0.0,
+        force_kd: Gain = 0.0,
+        weights: object = None,
     ) -> None:
         self.frame = checks.text("frame", frame)
         self.reference_frame = checks.choice("reference_frame", reference_frame, REFERENCE_FRAMES)
@@ -221,27 +222,6 @@ class PoseTask(_FrameLogTask):
 
     _n, _first, _kind = 6, 0, kinds.POSE
 
-    def __init__(
-        self,
-        name: str,
-        *,
-        frame: str,
-        target: object = None,
-        target_vel: object = None,
-        target_acc: object = None,
-        mask: Sequence[float] | None = None,
-        reference_frame: str = "local",
-        kp: Gain = 0.0,
-        kd: Gain = 0.0,
-        force_kp: Gain = 0.0,
-        force_kd: Gain = 0.0,
-        weights: object = None,
-    ) -> None:
-        super().__init__(
-            name, frame, mask, reference_frame, kp, kd, force_kp, force_kd,
-            target, target_vel, target_acc, weights,
-        )  # fmt: skip
-
     def _target_motion(self, value: object) -> tuple[np.ndarray, np.ndarray]:
         if isinstance(value, pin.SE3):
             R, p = np.array(value.rotation), np.array(value.translation)
@@ -286,27 +266,6 @@ class RotationTask(_FrameLogTask):
     """
 
     _n, _first, _kind = 3, 3, kinds.ROTATION
-
-    def __init__(
-        self,
-        name: str,
-        *,
-        frame: str,
-        target: object = None,
-        target_vel: object = None,
-        target_acc: object = None,
-        mask: Sequence[float] | None = None,
-        reference_frame: str = "local",
-        kp: Gain = 0.0,
-        kd: Gain = 0.0,
-        force_kp: Gain = 0.0,
-        force_kd: Gain = 0.0,
-        weights: object = None,
-    ) -> None:
-        super().__init__(
-            name, frame, mask, reference_frame, kp, kd, force_kp, force_kd,
-            target, target_vel, target_acc, weights,
-        )  # fmt: skip
 
     def _target_motion(self, value: object) -> tuple[np.ndarray, np.ndarray]:
         if isinstance(value, pin.Quaternion):

@@ -473,13 +473,7 @@ class Workspace:
         lock = self._lock
         if lock is None:
             Wd, Wtd, dk = self._dist
-            st, groups = self.state, self._groups
-            if self.from_buffer:
-                buf = st.buf
-            else:  # the kernel reads a copy: the rows from the State's own buffer first
-                buf = self.buffer(st)
-                builtin_rows(st.buf, R, groups)
-                groups = NO_GROUPS
+            buf, groups = self._kernel_input(R, self._groups)
             status, flag, iters = kq.first(self.tab, buf, R, groups, kp, kd, wv, ws, r0, r1,
                                            Wd, Wtd, dk, W, Wt, wk, self.slot, warm)  # fmt: skip
         else:
@@ -497,6 +491,15 @@ class Workspace:
             flag, iters = self._python_daqp(options)
         return flag, iters
 
+    def _kernel_input(self, R: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(the buffer the kernel reads, the row groups it still fills): the State's own
+        buffer, or a copy of its numbers after filling the built-in rows from it."""
+        st = self.state
+        if self.from_buffer:
+            return st.buf, groups
+        builtin_rows(st.buf, R, groups)
+        return self.buffer(st), NO_GROUPS
+
     def solve_levels(
         self, R: np.ndarray, kp: np.ndarray, kd: np.ndarray, w: Any, groups: np.ndarray,
         table: tuple[np.ndarray, tuple], warm: bool,
@@ -510,12 +513,7 @@ class Workspace:
         if not self.tab[kq.T_CROUTE]:
             builtin_rows(st.buf, R, groups)
             return None
-        if self.from_buffer:
-            buf = st.buf
-        else:  # the kernel reads a copy: the rows from the State's own buffer first
-            buf = self.buffer(st)
-            builtin_rows(st.buf, R, groups)
-            groups = NO_GROUPS
+        buf, groups = self._kernel_input(R, groups)
         Wd, Wtd, dk = self._dist
         wv, ws = (_EMPTY, w) if type(w) is float else (w, 0.0)
         ltab = table[0]

@@ -70,6 +70,12 @@ from wbc.kernels.memory import i32 as _i32
 from wbc.kernels.memory import i64 as _iv
 from wbc.kernels.rows import builtin_rows
 
+#: The helpers' floating-point contract: sums may be reassociated (vectorized) and fused
+#: into FMAs, the sign of a zero ignored; inf and NaN keep their IEEE meaning (the
+#: bounds and the feasibility tests need them). The results differ from sequential
+#: sums by rounding only, and are the same from run to run on a machine.
+_fast = numba.njit(fastmath={"reassoc", "nsz", "contract"})
+
 # inputs are read through read-only typed views (they accept writable arrays too, and
 # any strides: the State's and the stack's arrays are often views, some read-only)
 _R1 = types.Array(types.float64, 1, "A", readonly=True)
@@ -108,7 +114,8 @@ T_CE, T_CBIAS, T_CAFF, T_CVD = 73, 74, 75, 76  # columns of e, bias, a_ff, v_d i
 # weights w (k,) and references lambda_ref (k,) per force component
 T_FREG, A_HL, A_GL, A_WL, A_LREF = 77, 78, 79, 80, 81
 A_RS = 82  # the norms of the rows handed to DAQP before their normalization (`_reduce`)
-TABLE_SIZE = 83
+T_CVRAW = 83  # 1 while Cv, bl, bu hold the kept rows over w, not yet over v (`_rows_in_v`)
+TABLE_SIZE = 84
 # float parameters (the array at A_PAR)
 P_EPSQ, P_EPST, P_EPSL, P_RHO, P_MASS = 0, 1, 2, 3, 4
 P_RANK, P_CONV, P_FEAS, P_PTOL = 5, 6, 7, 8
@@ -149,7 +156,7 @@ def _call3(typingctx, fn, a, b, c):  # pragma: no cover - runs inside numba
 # ---------------------------------------------------------------- small linear algebra
 
 
-@numba.njit
+@_fast
 def _cholesky(A, n, tol):  # pragma: no cover - compiled into the kernels
     """A[:n, :n] = L L^T in place (L in the lower triangle); False when a pivot is
     <= tol * the largest diagonal entry (tol = 0: LAPACK dpotrf's test)."""
@@ -158,107 +165,141 @@ def _cholesky(A, n, tol):  # pragma: no cover - compiled into the kernels
         big = max(big, A[i, i])
     thr = tol * big
     for j in range(n):
+        aj = A[j, :j]  # row views: numba vectorizes 1-D loops, not 2-D indexing
         s = A[j, j]
         for p in range(j):
-            s -= A[j, p] * A[j, p]
+            s -= aj[p] * aj[p]
         if not s > thr:
             return False
         d = math.sqrt(s)
         A[j, j] = d
         for i in range(j + 1, n):
+            ai = A[i, :j]
             s = A[i, j]
             for p in range(j):
-                s -= A[i, p] * A[j, p]
+                s -= ai[p] * aj[p]
             A[i, j] = s / d
     return True
 
 
-@numba.njit
+@_fast
 def _lower_solve(L, n, b):  # pragma: no cover - compiled into the kernels
     """b <- L^-1 b (L lower triangular n x n)."""
     for i in range(n):
+        li = L[i, :i]
         s = b[i]
         for p in range(i):
-            s -= L[i, p] * b[p]
+            s -= li[p] * b[p]
         b[i] = s / L[i, i]
 
 
-@numba.njit
+@_fast
 def _upper_solve(L, n, b):  # pragma: no cover - compiled into the kernels
-    """b <- L^-T b."""
+    """b <- L^-T b (by rows of L: b[i] done, its multiple of L[i, :i] leaves b[:i])."""
     for i in range(n - 1, -1, -1):
-        s = b[i]
-        for p in range(i + 1, n):
-            s -= L[p, i] * b[p]
-        b[i] = s / L[i, i]
+        bi = b[i] / L[i, i]
+        b[i] = bi
+        li = L[i, :i]
+        for p in range(i):
+            b[p] -= li[p] * bi
 
 
-@numba.njit
-def _form_q(V, p, r, beta, Q):  # pragma: no cover - compiled into the kernels
-    """Q[:p, :p] = H_0 ... H_{r-1}, H_j = I - beta_j v_j v_j^T, v_j = V[:, j]."""
+@_fast
+def _form_q(Vt, p, r, beta, Qt):  # pragma: no cover - compiled into the kernels
+    """Qt[:p, :p] = Q^T, Q = H_0 ... H_{r-1}, H_j = I - beta_j v_j v_j^T, v_j = Vt[j]
+    (column c of Q is row c of Qt: every inner loop runs along a row). Applied from
+    H_{r-1} down, as LAPACK's dorg2r: a column c < j is still e_c when H_j comes
+    (v_j is 0 above j), so H_j leaves it alone."""
     for i in range(p):
         for c in range(p):
-            Q[i, c] = 1.0 if i == c else 0.0
+            Qt[i, c] = 1.0 if i == c else 0.0
     for j in range(r - 1, -1, -1):
         b = beta[j]
-        for c in range(p):
+        vj = Vt[j, j:p]  # row views: numba vectorizes 1-D loops, not 2-D indexing
+        for c in range(j, p):
+            qc = Qt[c, j:p]
             s = 0.0
-            for i in range(j, p):
-                s += V[i, j] * Q[i, c]
+            for i in range(p - j):
+                s += vj[i] * qc[i]
             s *= b
-            for i in range(j, p):
-                Q[i, c] -= s * V[i, j]
+            for i in range(p - j):
+                qc[i] -= s * vj[i]
 
 
-@numba.njit
-def _householder(X, p, q, tol, V, Q, perm, beta):  # pragma: no cover - compiled in
-    """Rank r of X[:p, :q] (pivot norms <= tol stop it), R in X, Q (p x p) formed."""
+@_fast
+def _householder(Xt, p, q, tol, Vt, Qt, perm, beta):  # pragma: no cover - compiled in
+    """Householder QR with column pivoting of X = Xt[:q, :p]^T (p x q), stored by its
+    columns (Xt's rows, so the inner loops are contiguous): the rank r (a pivot norm
+    <= tol stops it), R^T in Xt (R[i, j] = Xt[j, i]), X's column order in perm and
+    Qt = Q^T (p x p) formed (`_form_q`)."""
     for c in range(q):
         perm[c] = c
     r = 0
     for j in range(min(p, q)):
         best, bn = j, -1.0
         for c in range(j, q):
+            xc = Xt[c, j:p]  # row views, as in _form_q
             s = 0.0
-            for i in range(j, p):
-                s += X[i, c] * X[i, c]
+            for i in range(p - j):
+                s += xc[i] * xc[i]
             if s > bn:
                 best, bn = c, s
         if not math.sqrt(bn) > tol:
             break
         if best != j:
             for i in range(p):
-                X[i, j], X[i, best] = X[i, best], X[i, j]
+                Xt[j, i], Xt[best, i] = Xt[best, i], Xt[j, i]
             perm[j], perm[best] = perm[best], perm[j]
         alpha = math.sqrt(bn)
-        x0 = X[j, j]
+        x0 = Xt[j, j]
         if x0 > 0.0:
             alpha = -alpha
         for i in range(p):
-            V[i, j] = X[i, j] if i > j else 0.0
-        V[j, j] = x0 - alpha
+            Vt[j, i] = Xt[j, i] if i > j else 0.0
+        Vt[j, j] = x0 - alpha
         vv = bn - x0 * x0 + (x0 - alpha) * (x0 - alpha)
         b = 2.0 / vv if vv > 0.0 else 0.0
         beta[j] = b
+        vj = Vt[j, j:p]
         for c in range(j + 1, q):
+            xc = Xt[c, j:p]
             s = 0.0
-            for i in range(j, p):
-                s += V[i, j] * X[i, c]
+            for i in range(p - j):
+                s += vj[i] * xc[i]
             s *= b
-            for i in range(j, p):
-                X[i, c] -= s * V[i, j]
-        X[j, j] = alpha
+            for i in range(p - j):
+                xc[i] -= s * vj[i]
+        Xt[j, j] = alpha
         for i in range(j + 1, p):
-            X[i, j] = 0.0
+            Xt[j, i] = 0.0
         r += 1
-    _form_q(V, p, r, beta, Q)
+    _form_q(Vt, p, r, beta, Qt)
     return r
+
+
+@_fast
+def _selection(A, n, m, trans, idx):  # pragma: no cover - compiled into the kernels
+    """True if each of the n rows of A[:n, :m] (its n columns, A being m x n, when
+    `trans`) is a unit vector e_j (then idx[i] = j): a selection, as S^+ = [0 I] and
+    U = [I; 0] of a floating base, whose products are then copies (exactly the dense
+    products' values)."""
+    for i in range(n):
+        idx[i] = -1
+        for j in range(m):
+            a = A[j, i] if trans else A[i, j]
+            if a == 1.0 and idx[i] < 0:
+                idx[i] = j
+            elif a != 0.0:
+                return False
+        if idx[i] < 0:
+            return False
+    return True
 
 
 # ---------------------------------------------------------------- the cost
 
 
-@numba.njit
+@_fast
 def _distribution(Jc, k, na, W, Wt, wkind, rho, Hd, gd, G, X):  # pragma: no cover
     """Hd, gd of rho ||Pi_W (tau - tau_d)||_W^2 (wbc.solvers.wqp); W dense (na, na),
     wkind 0 without torque tasks (W = I, tau_d = 0). Returns 0, or 2 if Jc Jc^T is
@@ -329,7 +370,7 @@ def _distribution(Jc, k, na, W, Wt, wkind, rho, Hd, gd, G, X):  # pragma: no cov
     return SINGULAR_CONTACTS  # not reached
 
 
-@numba.njit
+@_fast
 def _acc_cost(J, bias, accref, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: no cover
     """H[:nv, :nv] = J^T diag(w) J + epsq I, g[:nv] = J^T diag(w) (bias - acc_ref) over
     rows r0:r1 (w[i] per row, or wscalar when w is empty)."""
@@ -344,14 +385,15 @@ def _acc_cost(J, bias, accref, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: n
         for i in range(nv):
             a = wr * J[row, i]
             if a != 0.0:
+                hi, jr = H[i, :nv], J[row, :nv]  # row views, as in _form_q
                 for j in range(nv):
-                    H[i, j] += a * J[row, j]
+                    hi[j] += a * jr[j]
             g[i] += J[row, i] * rr
     for i in range(nv):
         H[i, i] += epsq
 
 
-@numba.njit
+@_fast
 def _rows_cost(tab, R, kp, kd, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: no cover
     """`_acc_cost` for rows r0:r1 of the stacked task rows R = [J | e | bias | a_ff | ...]
     (columns at the table's T_C* offsets past nv): r = bias - acc_ref with acc_ref =
@@ -373,14 +415,15 @@ def _rows_cost(tab, R, kp, kd, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: n
         for i in range(nv):
             a = wr * R[row, i]
             if a != 0.0:
+                hi, rr_ = H[i, :nv], R[row, :nv]  # row views, as in _form_q
                 for j in range(nv):
-                    H[i, j] += a * R[row, j]
+                    hi[j] += a * rr_[j]
             g[i] += R[row, i] * rr
     for i in range(nv):
         H[i, i] += epsq
 
 
-@numba.njit
+@_fast
 def _torque_cost(W, Wt, wkind, epst, Hd, gd, dist, na, Ht, gt):  # pragma: no cover
     """Ht = W + epst I + Hd, gt = -W tau_d + gd (the parts that are present); returns
     True if the torque block is nonzero."""
@@ -474,7 +517,7 @@ def full_dynamics(M, S, h, Jc, drift, A, b):
 # ---------------------------------------------------------------- reduced form: per tick
 
 
-@numba.njit
+@_fast
 def _row_norm_max(E, rows, cols):  # pragma: no cover - compiled into the kernels
     big = 0.0
     for i in range(rows):
@@ -485,34 +528,32 @@ def _row_norm_max(E, rows, cols):  # pragma: no cover - compiled into the kernel
     return math.sqrt(big)
 
 
-@numba.njit
+@_fast
 def _eliminate(tab, par, E, e, neq, ny, Z, y0):  # pragma: no cover - compiled in
     """y0 (minimum norm) and Z (orthonormal null-space basis) of E y = e."""
     tol = par[P_RANK] * _row_norm_max(E, neq, ny)
-    X = np.empty((ny, neq))
-    for i in range(neq):
-        for j in range(ny):
-            X[j, i] = E[i, j]
-    V = np.empty((ny, neq))
-    Q = np.empty((ny, ny))
+    Xt = E.copy()  # X = E^T by its columns
+    Vt = np.empty((neq, ny))
+    Qt = np.empty((ny, ny))
     perm = np.empty(neq, dtype=np.int64)
     beta = np.empty(neq)
-    r = _householder(X, ny, neq, tol, V, Q, perm, beta)
+    r = _householder(Xt, ny, neq, tol, Vt, Qt, perm, beta)
     # R^T z1 = (P^T e)[:r], z2 = 0, y0 = Q[:, :r] z1
     z = np.empty(r)
     for i in range(r):
         s = e[perm[i]]
         for p in range(i):
-            s -= X[p, i] * z[p]
-        z[i] = s / X[i, i]
+            s -= Xt[i, p] * z[p]
+        z[i] = s / Xt[i, i]
     for i in range(ny):
-        s = 0.0
-        for p in range(r):
-            s += Q[i, p] * z[p]
-        y0[i] = s
-    for i in range(ny):
-        for j in range(ny - r):
-            Z[i, j] = Q[i, r + j]
+        y0[i] = 0.0
+    for p in range(r):
+        zp = z[p]
+        for i in range(ny):
+            y0[i] += Qt[p, i] * zp
+    for j in range(ny - r):
+        for i in range(ny):
+            Z[i, j] = Qt[r + j, i]
     tab[T_NZ] = ny - r
     # the dropped (dependent) equalities must hold at y0
     scale = 1.0
@@ -529,7 +570,7 @@ def _eliminate(tab, par, E, e, neq, ny, Z, y0):  # pragma: no cover - compiled i
 
 
 
-@numba.njit
+@_fast
 def _force_cost(tab, Jc, k, nv, na, par):  # pragma: no cover - compiled into the kernels
     """The contact-force term 1/2 (lambda - lambda_ref)^T Hl (lambda - lambda_ref) as
     Hl (k, k) and gl = -Hl lambda_ref, with Hl = P W P, W = diag(w) (`wbc.solvers.wqp`):
@@ -552,33 +593,39 @@ def _force_cost(tab, Jc, k, nv, na, par):  # pragma: no cover - compiled into th
         return
     m = nv - na
     U = _m(tab[A_U], nv, m)
-    X = np.empty((k, m))
-    big = 0.0
-    for i in range(k):
+    Xt = np.empty((m, k))  # X = Jc U (k, m) by its columns
+    sel = np.empty(m, dtype=np.int64)
+    if _selection(U, m, nv, True, sel):
         for c in range(m):
-            s = 0.0
-            for p in range(nv):
-                s += Jc[i, p] * U[p, c]
-            X[i, c] = s
+            for i in range(k):
+                Xt[c, i] = Jc[i, sel[c]]
+    else:
+        for c in range(m):
+            for i in range(k):
+                s = 0.0
+                for p in range(nv):
+                    s += Jc[i, p] * U[p, c]
+                Xt[c, i] = s
+    big = 0.0
     for c in range(m):  # the largest row norm of U^T Jc^T
         s = 0.0
         for i in range(k):
-            s += X[i, c] * X[i, c]
+            s += Xt[c, i] * Xt[c, i]
         big = max(big, s)
     tol = par[P_RANK] * math.sqrt(big)
-    V = np.empty((k, max(m, 1)))
-    Q = np.empty((k, k))
+    Vt = np.empty((max(m, 1), k))
+    Qt = np.empty((k, k))
     perm = np.empty(max(m, 1), dtype=np.int64)
     beta = np.empty(max(m, 1))
-    r = _householder(X, k, m, tol, V, Q, perm, beta)
+    r = _householder(Xt, k, m, tol, Vt, Qt, perm, beta)
     n0 = k - r
-    # Y = N^T W N (n0, n0), Hl = N Y N^T
+    # N = Q[:, r:] = Qt[r:]^T; Y = N^T W N (n0, n0), Hl = N Y N^T
     Y = np.empty((n0, n0))
     for a in range(n0):
         for b in range(a, n0):
             s = 0.0
             for i in range(k):
-                s += Q[i, r + a] * w[i] * Q[i, r + b]
+                s += Qt[r + a, i] * w[i] * Qt[r + b, i]
             Y[a, b] = s
             Y[b, a] = s
     NY = np.empty((k, n0))
@@ -586,13 +633,13 @@ def _force_cost(tab, Jc, k, nv, na, par):  # pragma: no cover - compiled into th
         for b in range(n0):
             s = 0.0
             for a in range(n0):
-                s += Q[i, r + a] * Y[a, b]
+                s += Qt[r + a, i] * Y[a, b]
             NY[i, b] = s
     for i in range(k):
         for j in range(i, k):
             s = 0.0
             for b in range(n0):
-                s += NY[i, b] * Q[j, r + b]
+                s += NY[i, b] * Qt[r + b, j]
             Hl[i, j] = s
             Hl[j, i] = s
     for i in range(k):
@@ -602,7 +649,7 @@ def _force_cost(tab, Jc, k, nv, na, par):  # pragma: no cover - compiled into th
         gl[i] = -s
 
 
-@numba.njit
+@_fast
 def _tick_reduced(tab, buf):  # pragma: no cover - compiled into the kernels
     """The reduced form's part of a tick (after `_tick`): the rows Cy, ly, uy over y and
     the elimination of the dynamics' and contacts' equalities (y0, Z)."""
@@ -633,8 +680,9 @@ def _tick_reduced(tab, buf):  # pragma: no cover - compiled into the kernels
         for t in range(na):
             c = Cx[i, nv + t]
             if c != 0.0:
+                ci, tt = Cy[i], T[t]  # row views, as in _form_q
                 for j in range(ny):
-                    Cy[i, j] += c * T[t, j]
+                    ci[j] += c * tt[j]
                 shift += c * t0[t]
         ly[i] = lx[i] - shift
         uy[i] = ux[i] - shift
@@ -659,8 +707,18 @@ def _tick_reduced(tab, buf):  # pragma: no cover - compiled into the kernels
         e[i] = -drift[i]
     if not full:
         U = _m(tab[A_U], nv, nv - na)
+        sel = np.empty(nv - na, dtype=np.int64)
+        unit = _selection(U, nv - na, nv, True, sel)
         for c in range(nv - na):
             row = k + c
+            if unit:  # U^T [M, -Jc^T] and U^T h are rows sel[c]
+                a = sel[c]
+                for j in range(nv):
+                    E[row, j] = M[a, j]
+                for j in range(k):
+                    E[row, nv + j] = -Jc[j, a]
+                e[row] = -h[a]
+                continue
             for j in range(nv):
                 s = 0.0
                 for p in range(nv):
@@ -678,7 +736,27 @@ def _tick_reduced(tab, buf):  # pragma: no cover - compiled into the kernels
     return _eliminate(tab, par, E, e, neq, ny, Z, y0)
 
 
-@numba.njit
+@_fast
+def _actuation_map(Sp, M, h, Jc, na, nv, k, T, t0):  # pragma: no cover - compiled in
+    """T = S^+ [M, -Jc^T] (na, nv + k), t0 = S^+ h for a dense S^+."""
+    for i in range(na):
+        for j in range(nv):
+            s = 0.0
+            for p in range(nv):
+                s += Sp[i, p] * M[p, j]
+            T[i, j] = s
+        for j in range(k):
+            s = 0.0
+            for p in range(nv):
+                s += Sp[i, p] * Jc[j, p]
+            T[i, nv + j] = -s
+        s = 0.0
+        for p in range(nv):
+            s += Sp[i, p] * h[p]
+        t0[i] = s
+
+
+@_fast
 def _tick(tab, buf, W, Wt, wkind):  # pragma: no cover - compiled into the kernels
     """What every level of a tick shares, full form: the contact rows Jc, Jc_dot v (to
     their table buffers), T and t0, the distribution term (from the whole stack's torque
@@ -715,21 +793,17 @@ def _tick(tab, buf, W, Wt, wkind):  # pragma: no cover - compiled into the kerne
             t0[i] = h[i]
     else:
         Sp = _m(tab[A_SP], na, nv)
-        for i in range(na):
-            for j in range(nv):
-                s = 0.0
-                for p in range(nv):
-                    s += Sp[i, p] * M[p, j]
-                T[i, j] = s
-            for j in range(k):
-                s = 0.0
-                for p in range(nv):
-                    s += Sp[i, p] * Jc[j, p]
-                T[i, nv + j] = -s
-            s = 0.0
-            for p in range(nv):
-                s += Sp[i, p] * h[p]
-            t0[i] = s
+        sel = np.empty(na, dtype=np.int64)
+        if _selection(Sp, na, nv, False, sel):
+            for i in range(na):
+                a = sel[i]
+                for j in range(nv):
+                    T[i, j] = M[a, j]
+                for j in range(k):
+                    T[i, nv + j] = -Jc[j, a]
+                t0[i] = h[a]
+        else:
+            _actuation_map(Sp, M, h, Jc, na, nv, k, T, t0)
     # the distribution term
     if tab[T_DIST] != 0 and k > 0:
         G = _m(tab[A_S1], k, k)
@@ -803,11 +877,12 @@ def tick(tab, buf, W, Wt, wkind):
 # ---------------------------------------------------------------- reduced form: per level
 
 
-@numba.njit
+@_fast
 def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - compiled in
     """Hw = Z^T Hy Z = L L^T, gv = L^-1 Z^T (Hy y0 + gy); the rows Cw = Cy Z with bounds
     shifted by Cy y0, those that the equalities fix checked and dropped, the others
-    written as Cv = Cw L^-T with DAQP's infinite bounds.
+    kept as they are in Cv, bl, bu (over w: `_solve` tests the unconstrained optimum on
+    them, and writes them over v for DAQP only if it is needed, `_rows_in_v`).
 
     `locked` (a level after a lock: y0 is the previous level's solution y*): each row's
     bounds are widened to contain its value at y*, lo <= 0 <= hi in w, so that w = 0 is
@@ -818,81 +893,57 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
     Lw = _m(tab[A_L], nz, nz)
     gv = _v(tab[A_GV], nz)
     zid = tab[T_ZID] != 0
+    Cy = _m(tab[A_CY], mr, ny)
     if zid:  # Z = I, y0 = 0
         for a in range(nz):
             for b in range(nz):
                 Lw[a, b] = Hy[a, b]
             gv[a] = gy[a]
+        CW = Cy
+        s0 = np.zeros(mr)
     else:
-        # HZ = Hy Z (ny, nz), Lw = Z^T HZ, gv = Z^T (Hy y0 + gy)
-        HZ = np.zeros((ny, nz))
-        q = np.empty(ny)
+        # Lw = Z^T Hy Z, gv = Z^T (Hy y0 + gy): dense products, by BLAS (numba's
+        # np.dot) on Zc, Z's nz columns made contiguous; the rows Cw = Cy Z and their
+        # values at y0
+        Zc = np.empty((ny, nz))
         for i in range(ny):
-            s = gy[i]
-            for p in range(ny):
-                a = Hy[i, p]
-                if a != 0.0:
-                    s += a * y0[p]
-                    for c in range(nz):
-                        HZ[i, c] += a * Z[p, c]
-            q[i] = s
-        for a in range(nz):
-            for b in range(a, nz):
-                s = 0.0
-                for p in range(ny):
-                    s += Z[p, a] * HZ[p, b]
-                Lw[a, b] = s
-                Lw[b, a] = s
-        for c in range(nz):
-            gv[c] = 0.0
-        for p in range(ny):
-            qp = q[p]
             for c in range(nz):
-                gv[c] += Z[p, c] * qp
+                Zc[i, c] = Z[i, c]
+        CW = np.zeros((mr, nz))
+        if nz > 0:
+            np.dot(Zc.T, np.dot(Hy, Zc), Lw)
+            np.dot(Zc.T, np.dot(Hy, y0) + gy, gv)
+            if mr > 0:
+                np.dot(Cy, Zc, CW)
+        s0 = np.dot(Cy, y0) if mr > 0 else np.zeros(0)
     if nz > 0 and not _cholesky(Lw, nz, par[P_CONV]):
         return NOT_CONVEX
     _lower_solve(Lw, nz, gv)
     # rows
-    Cy = _m(tab[A_CY], mr, ny)
     ly = _v(tab[A_LY], mr)
     uy = _v(tab[A_UY], mr)
     Cv = _m(tab[A_CV], mr, nz)  # first mk rows used, row-major with stride nz
     bu = _v(tab[A_BU], mr)
     bl = _v(tab[A_BL], mr)
     rows = _iv(tab[A_ROWS], mr)
-    rs = _v(tab[A_RS], mr)
     ynorm = 0.0
     for p in range(ny):
         ynorm += y0[p] * y0[p]
     ynorm = math.sqrt(ynorm)
     mk = 0
-    cw = np.empty(nz)
     for i in range(mr):
         lo, hi = ly[i], uy[i]
         if lo == -np.inf and hi == np.inf:
             continue
-        s0, n0, nw = 0.0, 0.0, 0.0
-        if zid:
-            for c in range(nz):
-                a = Cy[i, c]
-                cw[c] = a
-                n0 += a * a
-            nw = n0
-        else:
-            for c in range(nz):
-                cw[c] = 0.0
-            for p in range(ny):
-                a = Cy[i, p]
-                if a != 0.0:
-                    s0 += a * y0[p]
-                    n0 += a * a
-                    for c in range(nz):
-                        cw[c] += a * Z[p, c]
-            for c in range(nz):
-                nw += cw[c] * cw[c]
+        ci, wi = Cy[i], CW[i]  # row views, as in _form_q
+        n0, nw = 0.0, 0.0
+        for p in range(ny):
+            n0 += ci[p] * ci[p]
+        for c in range(nz):
+            nw += wi[c] * wi[c]
         n0 = math.sqrt(n0)
-        lo -= s0
-        hi -= s0
+        lo -= s0[i]
+        hi -= s0[i]
         if locked:
             lo = min(lo, 0.0)
             hi = max(hi, 0.0)
@@ -902,30 +953,66 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
             if lo > tol or hi < -tol:
                 return FIXED_ROW_VIOLATED
             continue
-        # Cv row = cw L^-T: solve L cv = cw (forward) since (cw L^-T)^T = L^-1 cw^T
-        _lower_solve(Lw, nz, cw)
-        # normalized (DAQP normalizes its rows too, but first ignores those of squared
-        # norm below its zero_tol 1e-11 as empty: a row that a lock leaves 2e-6 of room
-        # in v would be dropped, and violated by 4e-5, on the Panda of the tests)
-        nr = 0.0
+        cm = Cv[mk]
         for c in range(nz):
-            nr += cw[c] * cw[c]
-        nr = math.sqrt(nr)
-        inv = 1.0 / nr
-        for c in range(nz):
-            Cv[mk, c] = cw[c] * inv
-        lo *= inv
-        hi *= inv
-        rs[mk] = nr
-        bl[mk] = lo if lo > -DAQP_INF else -DAQP_INF
-        bu[mk] = hi if hi < DAQP_INF else DAQP_INF
+            cm[c] = wi[c]
+        bl[mk], bu[mk] = lo, hi
         rows[mk] = i
         mk += 1
+    tab[T_CVRAW] = 1
     tab[T_MK] = mk
     return OK
 
 
-@numba.njit
+@_fast
+def _rows_in_v(tab, nz):  # pragma: no cover - compiled into the kernels
+    """The kept rows of `_reduce` (Cw over w, bounds in their own units) as DAQP's rows
+    over v: Cv = Cw L^-T, normalized (their norms in rs), bounds clamped to DAQP's
+    infinity. Done once per level, and only when DAQP is called (`_solve`)."""
+    if tab[T_CVRAW] == 0:
+        return
+    tab[T_CVRAW] = 0
+    mk, mr = tab[T_MK], tab[T_MR]
+    Lw = _m(tab[A_L], nz, nz)
+    Cv = _m(tab[A_CV], mr, nz)
+    bu = _v(tab[A_BU], mr)
+    bl = _v(tab[A_BL], mr)
+    rs = _v(tab[A_RS], mr)
+    # L Cv^T = Cw^T by forward substitution on all rows at once (row j of Xt is
+    # column j of Cw: each step is one vectorized update of a row)
+    Xt = np.empty((nz, mk))
+    for m in range(mk):
+        cm = Cv[m]
+        for c in range(nz):
+            Xt[c, m] = cm[c]
+    for j in range(nz):
+        xj, lj = Xt[j], Lw[j, :j]
+        for p in range(j):
+            xp, a = Xt[p], lj[p]
+            for m in range(mk):
+                xj[m] -= a * xp[m]
+        d = Lw[j, j]
+        for m in range(mk):
+            xj[m] /= d
+    # normalized (DAQP normalizes its rows too, but first ignores those of squared
+    # norm below its zero_tol 1e-11 as empty: a row that a lock leaves 2e-6 of room
+    # in v would be dropped, and violated by 4e-5, on the Panda of the tests)
+    for m in range(mk):
+        nr = 0.0
+        for c in range(nz):
+            nr += Xt[c, m] * Xt[c, m]
+        nr = math.sqrt(nr)
+        inv = 1.0 / nr
+        cm = Cv[m]
+        for c in range(nz):
+            cm[c] = Xt[c, m] * inv
+        lo, hi = bl[m] * inv, bu[m] * inv
+        rs[m] = nr
+        bl[m] = lo if lo > -DAQP_INF else -DAQP_INF
+        bu[m] = hi if hi < DAQP_INF else DAQP_INF
+
+
+@_fast
 def _finish(tab, nz):  # pragma: no cover - compiled into the kernels
     """w = L^-T v, y = y0 + Z w, x = [qdd; T y + t0; lambda]."""
     nv, na, k, ny = tab[T_NV], tab[T_NA], tab[T_K], tab[T_NY]
@@ -940,9 +1027,10 @@ def _finish(tab, nz):  # pragma: no cover - compiled into the kernels
     y0 = _v(tab[A_Y0], ny)
     ys = _v(tab[A_YS], ny)
     for i in range(ny):
+        zi = Z[i, :nz]  # a row view, as in _form_q
         s = y0[i]
         for c in range(nz):
-            s += Z[i, c] * w[c]
+            s += zi[c] * w[c]
         ys[i] = s
     T = _m(tab[A_T], na, ny)
     t0 = _v(tab[A_T0], na)
@@ -958,7 +1046,7 @@ def _finish(tab, nz):  # pragma: no cover - compiled into the kernels
         x[nv + na + j] = ys[nv + j]
 
 
-@numba.njit
+@_fast
 def _after_daqp(tab, slot, flag, iters):  # pragma: no cover - compiled into the kernels
     nz, mk, mr = tab[T_NZ], tab[T_MK], tab[T_MR]
     if flag == 4:  # optimal, but a row may be violated beyond primal_tol: check it
@@ -998,7 +1086,7 @@ def _after_daqp(tab, slot, flag, iters):  # pragma: no cover - compiled into the
 
 
 
-@numba.njit
+@_fast
 def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock):
     """One level's QP in v (module docstring), after `tick`: the task rows r0:r1 of R
     (`_rows_cost`) with their weights (w per row, or wscalar when w is empty), the
@@ -1033,25 +1121,28 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
                         s += Jt[i, t] * T[t, j]
                     L[row, j] = s
             tol = par[P_RANK] * _row_norm_max(L, ml, ny)
-            X = np.empty((nz, ml))
+            Xt = np.zeros((ml, nz))  # X = (L Z)^T (nz, ml) by its columns: L Z
             for i in range(ml):
-                for c in range(nz):
-                    s = 0.0
-                    for j in range(ny):
-                        s += L[i, j] * Z[j, c]
-                    X[c, i] = s
-            V = np.empty((nz, ml))
-            Q = np.empty((nz, nz))
+                for j in range(ny):
+                    a = L[i, j]
+                    if a != 0.0:
+                        xi, zj = Xt[i], Z[j, :nz]  # row views, as in _form_q
+                        for c in range(nz):
+                            xi[c] += a * zj[c]
+            Vt = np.empty((ml, nz))
+            Qt = np.empty((nz, nz))
             perm = np.empty(ml, dtype=np.int64)
             beta = np.empty(ml)
-            r = _householder(X, nz, ml, tol, V, Q, perm, beta)
+            r = _householder(Xt, nz, ml, tol, Vt, Qt, perm, beta)
             if r > 0:
-                Zn = np.empty((ny, nz - r))
+                Zn = np.empty((ny, nz - r))  # Z Q[:, r:]
                 for i in range(ny):
+                    zi = Z[i, :nz]  # row views, as in _form_q
                     for c in range(nz - r):
+                        qc = Qt[r + c]
                         s = 0.0
                         for p in range(nz):
-                            s += Z[i, p] * Q[p, r + c]
+                            s += zi[p] * qc[p]
                         Zn[i, c] = s
                 nz -= r
                 for i in range(ny):
@@ -1087,35 +1178,31 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
     if _torque_cost(W, Wt, wkind, par[P_EPST], _m(tab[A_HD], na, na), _v(tab[A_GD], na), dist,
                     na, Ht, gt):  # fmt: skip
         # HtT = Ht T (na, ny); Hy += T^T HtT; gy += T^T (Ht t0 + gt)
-        HtT = np.empty((na, ny))
+        HtT = np.zeros((na, ny))
         for i in range(na):
-            for j in range(ny):
-                s = 0.0
-                for p in range(na):
-                    s += Ht[i, p] * T[p, j]
-                HtT[i, j] = s
+            for p in range(na):
+                a = Ht[i, p]
+                if a != 0.0:
+                    hi, tp = HtT[i], T[p]  # row views, as in _form_q
+                    for j in range(ny):
+                        hi[j] += a * tp[j]
         c = np.empty(na)
         for i in range(na):
             s = gt[i]
             for p in range(na):
                 s += Ht[i, p] * t0[p]
             c[i] = s
+        TH = np.dot(T.T, HtT) if na > 0 else np.zeros((ny, ny))  # T^T Ht T, by BLAS
+        tc = np.dot(T.T, c) if na > 0 else np.zeros(ny)
         for i in range(ny):
-            for j in range(i, ny):
-                s = 0.0
-                for p in range(na):
-                    s += T[p, i] * HtT[p, j]
-                Hy[i, j] += s
-                if j != i:
-                    Hy[j, i] += s
-            s = 0.0
-            for p in range(na):
-                s += T[p, i] * c[p]
-            gy[i] += s
+            hi, th = Hy[i], TH[i]  # row views, as in _form_q
+            for j in range(ny):
+                hi[j] += th[j]
+            gy[i] += tc[i]
     return _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, lock)
 
 
-@numba.njit
+@_fast
 def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     """Solve the prepared level (after `level`): the unconstrained optimum v = -gv if it
     satisfies every row (to DAQP's primal tolerance; 1 iteration, as DAQP counts it),
@@ -1133,14 +1220,19 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     for c in range(nz):
         xv[c] = -gv[c]
     ptol = par[P_PTOL]
-    rs = _v(tab[A_RS], mr)
+    # the test in the rows' own units, on `_reduce`'s rows Cw over w = L^-T v
+    w = np.empty(nz)
+    for c in range(nz):
+        w[c] = xv[c]
+    if nz > 0:
+        _upper_solve(_m(tab[A_L], nz, nz), nz, w)
     feasible = True
     for i in range(mk):
+        ci = Cv[i]  # a row view, as in _form_q
         s = 0.0
         for c in range(nz):
-            s += Cv[i, c] * xv[c]
-        r = rs[i]  # the test in the row's own units, as before the normalization
-        s, u, lo = s * r, bu[i] * r, bl[i] * r
+            s += ci[c] * w[c]
+        u, lo = bu[i], bl[i]
         if s > u + ptol * (1.0 + abs(u)) or s < lo - ptol * (1.0 + abs(lo)):
             feasible = False
             break
@@ -1154,6 +1246,7 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
                 ws[slot * mr + i] = 0
         _finish(tab, nz)
         return (1, 1 if nz > 0 else 0)
+    _rows_in_v(tab, nz)
     sense = _i32(tab[A_SENSE], mr)
     rows = _iv(tab[A_ROWS], mr)
     for i in range(mk):
@@ -1178,7 +1271,7 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     return _after_daqp(tab, slot, flag, iters)
 
 
-@numba.njit
+@_fast
 def _hold_violated(tab, mk, nz, ptol):  # pragma: no cover - compiled into the kernels
     """After DAQP's solution (xv, its multipliers lam): True if a row is violated beyond
     ptol (1 + |bound|) in the row's own units, and then DAQP's start for a new solve:
@@ -1217,7 +1310,7 @@ def _hold_violated(tab, mk, nz, ptol):  # pragma: no cover - compiled into the k
     return found
 
 
-@numba.njit
+@_fast
 def _start(tab, buf, R, groups, Wd, Wtd, dkind):  # pragma: no cover - compiled in
     """A tick's shared part: the built-in rows of R, `tick`'s and the reduced form's
     (module docstring), v copied; returns a status."""

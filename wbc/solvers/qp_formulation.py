@@ -208,7 +208,10 @@ class RowPlan:
 
 def _actuation_terms(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """S^+ (na, nv) and U (nv, nv - na), an orthonormal basis of the complement of
-    range(S), for an S of full column rank (InvalidParameterError otherwise)."""
+    range(S), for an S of full column rank (InvalidParameterError otherwise). For a
+    selection (S's nonzero rows are I, as S = [0; I] of a floating base) both are exact
+    selections too, S^T and the unactuated unit columns: the kernels then copy rows
+    instead of multiplying (`wbc.kernels.qp._selection`)."""
     nv, na = S.shape
     u, sv, _ = np.linalg.svd(S)
     if na and sv[-1] <= 1e-12 * sv[0]:
@@ -216,6 +219,10 @@ def _actuation_terms(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             f"the QP solvers need an actuation S of full column rank; S ({nv}, {na}) has "
             f"singular values {sv.tolist()}"
         )
+    rows = np.flatnonzero(S.any(axis=1))
+    if np.array_equal(S[rows], np.eye(na)):
+        U = np.eye(nv)[:, np.setdiff1d(np.arange(nv), rows)]
+        return np.ascontiguousarray(S.T, dtype=float), np.ascontiguousarray(U)
     Sp = np.ascontiguousarray(np.linalg.pinv(S))
     return Sp, np.ascontiguousarray(u[:, na:])
 

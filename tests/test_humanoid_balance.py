@@ -84,6 +84,24 @@ def test_solvers_that_need_full_actuation_report_their_error(solver: str) -> Non
     assert out["com_error"] == pytest.approx(0.05)  # it never moved
 
 
+def test_the_text_output_shows_an_error_without_figures() -> None:
+    """Without --json: one line per figure, "-" for those of the plant that never
+    stepped, the error as the last line, exit status 1."""
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLE), "--solver", "fl", "--duration", "0.1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    lines = [line.strip() for line in proc.stdout.strip().splitlines()]
+    assert proc.returncode == 1 and lines[0].startswith("talos / fl: the CoM moved 0.05 m")
+    assert "max CoP ratio          -" in lines
+    assert lines[-1].split() == ["outcome", "InvalidParameterError:", "fl", "needs", "full",
+                                 "actuation", "(na", "=", "nv", "=", "38),", "got", "na",
+                                 "=", "32"]  # fmt: skip
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -156,6 +156,40 @@ def _call3(typingctx, fn, a, b, c):  # pragma: no cover - runs inside numba
 # ---------------------------------------------------------------- small linear algebra
 
 
+#: the size (multiply-adds) from which `_product` calls BLAS: below it numba's np.dot
+#: costs more than the loops (its call and checks, ~0.3 us; the biped's problems)
+BLAS_MIN = 4096
+
+
+@_fast
+def _product(A, B, C):  # pragma: no cover - compiled into the kernels
+    """C = A B (A may be a transposed view; B, C 2-D or 1-D, C-contiguous): BLAS
+    (numba's np.dot) for a product of BLAS_MIN multiply-adds or more, else loops."""
+    m, k = A.shape
+    n = B.shape[1] if B.ndim == 2 else 1
+    if m * n * k >= BLAS_MIN:
+        np.dot(A, B, C)
+        return
+    if B.ndim == 1:
+        for i in range(m):
+            ai = A[i]
+            s = 0.0
+            for p in range(k):
+                s += ai[p] * B[p]
+            C[i] = s
+        return
+    for i in range(m):
+        ci = C[i]
+        for j in range(n):
+            ci[j] = 0.0
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                bp = B[p]
+                for j in range(n):
+                    ci[j] += a * bp[j]
+
+
 @_fast
 def _cholesky(A, n, tol):  # pragma: no cover - compiled into the kernels
     """A[:n, :n] = L L^T in place (L in the lower triangle); False when a pivot is
@@ -902,20 +936,27 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
         CW = Cy
         s0 = np.zeros(mr)
     else:
-        # Lw = Z^T Hy Z, gv = Z^T (Hy y0 + gy): dense products, by BLAS (numba's
-        # np.dot) on Zc, Z's nz columns made contiguous; the rows Cw = Cy Z and their
-        # values at y0
+        # Lw = Z^T Hy Z, gv = Z^T (Hy y0 + gy), the rows Cw = Cy Z and their values at
+        # y0: dense products (`_product`) on Zc, Z's nz columns made contiguous
         Zc = np.empty((ny, nz))
         for i in range(ny):
             for c in range(nz):
                 Zc[i, c] = Z[i, c]
         CW = np.zeros((mr, nz))
+        s0 = np.zeros(mr)
         if nz > 0:
-            np.dot(Zc.T, np.dot(Hy, Zc), Lw)
-            np.dot(Zc.T, np.dot(Hy, y0) + gy, gv)
+            HZ = np.empty((ny, nz))
+            _product(Hy, Zc, HZ)
+            _product(Zc.T, HZ, Lw)
+            q = np.empty(ny)
+            _product(Hy, y0, q)
+            for i in range(ny):
+                q[i] += gy[i]
+            _product(Zc.T, q, gv)
             if mr > 0:
-                np.dot(Cy, Zc, CW)
-        s0 = np.dot(Cy, y0) if mr > 0 else np.zeros(0)
+                _product(Cy, Zc, CW)
+        if mr > 0:
+            _product(Cy, y0, s0)
     if nz > 0 and not _cholesky(Lw, nz, par[P_CONV]):
         return NOT_CONVEX
     _lower_solve(Lw, nz, gv)
@@ -1192,8 +1233,11 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
             for p in range(na):
                 s += Ht[i, p] * t0[p]
             c[i] = s
-        TH = np.dot(T.T, HtT) if na > 0 else np.zeros((ny, ny))  # T^T Ht T, by BLAS
-        tc = np.dot(T.T, c) if na > 0 else np.zeros(ny)
+        TH = np.zeros((ny, ny))  # T^T Ht T
+        tc = np.zeros(ny)
+        if na > 0:
+            _product(T.T, HtT, TH)
+            _product(T.T, c, tc)
         for i in range(ny):
             hi, th = Hy[i], TH[i]  # row views, as in _form_q
             for j in range(ny):

@@ -24,7 +24,7 @@ import qp_oracle as O
 from wbc.apps.bench import biped_scenario
 from wbc.constraints import Constraint, FrictionCone, NormalForce, TorqueLimit
 from wbc.exceptions import NoSolutionFound, UnknownNameError
-from wbc.kernels import qp as kq
+from wbc.kernels import qp_table as kt
 from wbc.solvers import get_solver
 from wbc.solvers import qp_formulation as qf
 from wbc.solvers.base import torque_quadratic
@@ -240,7 +240,7 @@ def test_null_space_basis_and_particular_solution() -> None:
         solver = get_solver("wqp")
         solver.solve(stack, state)
         ws = workspaces(solver)[0]
-        ny, nz = ws.ny, int(ws.tab[kq.T_NZ])
+        ny, nz = ws.ny, int(ws.tab[kt.T_NZ])
         Z, y0 = ws.arrays["Z"][:, :nz], ws.arrays["y0"]
         M, h, Jc, d = state.M, state.h, state.Jc, state.contact_drift
         S = state.actuation
@@ -267,7 +267,7 @@ def test_daqp_is_called_from_the_kernel_and_from_python_alike() -> None:
             assert a.iterations > 0
             np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-12 * np.abs(a.x).max())
     ws = workspaces(py_route)[0]
-    assert ws.tab[kq.T_CROUTE] == 0
+    assert ws.tab[kt.T_CROUTE] == 0
 
 
 def test_state_buffer_and_attribute_paths_agree(monkeypatch) -> None:

@@ -33,6 +33,8 @@ KERNEL_MODULES = (
     "wbc.kernels.rows",
     "wbc.kernels.fl",
     "wbc.kernels.nullspace",
+    "wbc.kernels.qp_cost",
+    "wbc.kernels.qp_tick",
     "wbc.kernels.qp",
     "wbc.kernels.limits",
     "wbc.tasks.kernels",

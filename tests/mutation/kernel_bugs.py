@@ -65,7 +65,7 @@ BUGS = [
      ["tests/test_limit_kernel.py"], "joint limits: TSID's conflict resolution inverted"),
     ("wbc/kernels/qp.py", "        if locked:\n", "        if False:\n",
      ["tests/test_hqp_every_tick.py"], "hqp: a locked level's rows not widened to hold at x*"),
-    ("wbc/kernels/qp.py", "REFINE = 2", "REFINE = 0", ["tests/test_hqp_every_tick.py"],
+    ("wbc/kernels/qp_table.py", "REFINE = 2", "REFINE = 0", ["tests/test_hqp_every_tick.py"],
      "DAQP's answer kept when it leaves a row violated in the row's units"),
     ("wbc/kernels/qp.py", "        inv = 1.0 / nr\n", "        inv = 1.0\n",
      ["tests/test_hqp_every_tick.py"], "the rows handed to DAQP not normalized"),

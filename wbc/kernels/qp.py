@@ -1,11 +1,15 @@
 """Kernels of the QP solvers `wqp` and `hqp`: their QP filled in preallocated arrays.
 
 The problem is the one of `wbc.solvers.wqp` (its module docstring), built in two forms
-from the same per-tick inputs:
+from the same per-tick inputs. This module holds the levels of the reduced form; the
+tick's shared part is `wbc.kernels.qp_tick`, the cost terms and the full form's arrays
+`wbc.kernels.qp_cost`, the dense linear algebra `wbc.kernels.dense`, the table layout
+and status codes `wbc.kernels.qp_table`.
 
-* Full form, over x = [qdd; tau; lambda] (`full_cost`, `full_dynamics`, `tick` for the
-  constraint rows and the distribution term): the arrays the Python builder made
-  before, for ProxQP and the qpsolvers backends (and the fallback of the reduced form).
+* Full form, over x = [qdd; tau; lambda] (`qp_cost.full_cost`, `qp_cost.full_dynamics`,
+  `qp_tick.tick` for the constraint rows and the distribution term): the arrays the
+  Python builder made before, for ProxQP and the qpsolvers backends (and the fallback
+  of the reduced form).
 * Reduced form, what the default backend solves, one kernel call per level: `first`
   (the tick's shared part, the first level's QP and its solution) and, for the next
   levels of hqp, `next_level` (lock, QP, solution). With S of
@@ -21,8 +25,8 @@ from the same per-tick inputs:
   space of its rows, y0 being its solution, which is the same feasible set as the
   equalities J x = J x* of the full form.
 
-  The contact-force term (`_force_cost`, per tick) adds its Hl, gl to the lambda block
-  of every level's cost. After a lock each row's bounds are widened to hold at the
+  The contact-force term (`qp_tick._force_cost`, per tick) adds its Hl, gl to the
+  lambda block of every level's cost. After a lock each row's bounds are widened to hold at the
   locked y* (`_reduce`). The rows handed to DAQP are normalized (their norms kept, so
   the kernel's own feasibility tests stay in the rows' units), and a DAQP solution
   that leaves a row violated in its own units is solved again with that row held in
@@ -40,7 +44,7 @@ The State's numbers (M, h, J_com, Jcom_dot v, the contacts' Jacobian rows and Jc
 are read from one float64 buffer at offsets of the table: the State's own `buf`, or a
 copy of its attributes (`Workspace.buffer`).
 
-Status codes (`tick`; the first entry of `first` and `next_level`): 0 ok; 2 the
+Status codes (`qp_tick.tick`; the first entry of `first` and `next_level`): 0 ok; 2 the
 distribution term's Jc Jc^T is singular; 3 the equalities are inconsistent
 (rank-deficient contacts with a drift outside their range); 4 the reduced Hessian is
 not positive definite (the problem is not strictly convex on its feasible set, to
@@ -56,7 +60,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
@@ -64,77 +67,102 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from wbc.compiled import jit
+from wbc.kernels.dense import (
+    cholesky,
+    fast,
+    householder,
+    lower_solve,
+    product,
+    row_norm_max,
+    upper_solve,
+)
 from wbc.kernels.memory import f64 as _v
 from wbc.kernels.memory import f64_2d as _m
 from wbc.kernels.memory import i32 as _i32
 from wbc.kernels.memory import i64 as _iv
+from wbc.kernels.qp_cost import _torque_cost
+from wbc.kernels.qp_table import (
+    _B,
+    _BUFW,
+    _F,
+    _G,
+    _I,
+    _R1,
+    _R2,
+    _RW,
+    _TAB,
+    _W2,
+    A_BL,
+    A_BU,
+    A_CV,
+    A_CY,
+    A_FN,
+    A_GD,
+    A_GL,
+    A_GV,
+    A_HD,
+    A_HID,
+    A_HL,
+    A_L,
+    A_LAM,
+    A_LY,
+    A_PAR,
+    A_PROB,
+    A_RES,
+    A_ROWS,
+    A_RS,
+    A_S3,
+    A_SENSE,
+    A_SET,
+    A_T,
+    A_T0,
+    A_UY,
+    A_VV,
+    A_WARM,
+    A_X,
+    A_XV,
+    A_Y0,
+    A_YS,
+    A_Z,
+    ACTIVE,
+    DAQP_INF,
+    EXTERNAL,
+    FIXED_ROW_VIOLATED,
+    FORCE_NONE,
+    LOWER,
+    NOT_CONVEX,
+    OK,
+    P_CONV,
+    P_EPSL,
+    P_EPSQ,
+    P_EPST,
+    P_FEAS,
+    P_PTOL,
+    P_RANK,
+    PARAM_SIZE,
+    REFINE,
+    T_CAFF,
+    T_CBIAS,
+    T_CE,
+    T_CROUTE,
+    T_CVD,
+    T_CVRAW,
+    T_DIST,
+    T_FREG,
+    T_K,
+    T_LEVELS,
+    T_MK,
+    T_MR,
+    T_NA,
+    T_NV,
+    T_NX,
+    T_NY,
+    T_NZ,
+    T_OV,
+    T_ZID,
+)
+from wbc.kernels.qp_tick import _tick, _tick_reduced
 from wbc.kernels.rows import builtin_rows
-
-#: The helpers' floating-point contract: sums may be reassociated (vectorized) and fused
-#: into FMAs, the sign of a zero ignored; inf and NaN keep their IEEE meaning (the
-#: bounds and the feasibility tests need them). The results differ from sequential
-#: sums by rounding only, and are the same from run to run on a machine.
-_fast = numba.njit(fastmath={"reassoc", "nsz", "contract"})
-
-# inputs are read through read-only typed views (they accept writable arrays too, and
-# any strides: the State's and the stack's arrays are often views, some read-only)
-_R1 = types.Array(types.float64, 1, "A", readonly=True)
-_R2 = types.Array(types.float64, 2, "A", readonly=True)
-_W1 = types.Array(types.float64, 1, "A")
-_W2 = types.Array(types.float64, 2, "A")
-_TAB = types.Array(types.int64, 1, "C")
-_RW = types.Array(types.float64, 2, "C")  # the stack's rows, which `first` fills
-_BUFW = types.Array(types.float64, 1, "C")  # `first`'s buf: the row kernels take it so
-_G = types.Array(types.int64, 2, "C")
-_BUF = types.Array(types.float64, 1, "C", readonly=True)
-_I, _F, _B = types.int64, types.float64, types.boolean
-
-# ---------------------------------------------------------------- table layout
-# sizes and per-tick state (ints)
-T_NV, T_NA, T_K, T_NY, T_NX = 0, 1, 2, 3, 4
-T_MR, T_MF, T_MB, T_BD, T_MG = 5, 6, 7, 8, 9  # rows: all, fixed, base, base dim, generic
-T_NEQ, T_FULL, T_DIST, T_NZ, T_MK = 10, 11, 12, 13, 14  # T_MK: rows handed to DAQP
-T_LEVELS, T_CROUTE = 15, 16  # warm-start slots; 1 if DAQP is called from the kernel
-T_OM, T_OH, T_OJCOM, T_OCD = 17, 18, 19, 65  # offsets of M, h, J_com, Jcom_dot v in buf
-# addresses
-A_PAR, A_C0, A_LO0, A_HI0, A_K = 20, 21, 22, 23, 24
-A_BSEL, A_BMG, A_A0L, A_SP, A_U = 25, 26, 27, 28, 29
-A_T, A_T0, A_HD, A_GD, A_CX = 30, 31, 32, 33, 34
-A_LX, A_UX, A_CY, A_LY, A_UY = 35, 36, 37, 38, 39
-A_Z, A_Y0, A_YS, A_L, A_GV = 40, 41, 42, 43, 44
-A_CV, A_BU, A_BL, A_SENSE, A_HID = 45, 46, 47, 48, 49
-A_XV, A_LAM, A_X, A_PROB, A_RES = 50, 51, 52, 53, 54
-A_SET, A_FN, A_ROWS, A_WARM, A_S1 = 55, 56, 57, 58, 59
-A_S2, A_S3, A_CG, A_LG, A_UG = 60, 61, 62, 63, 64
-A_JROW, A_DROW, A_JCS, A_DRS = 66, 67, 68, 69  # per contact row: offsets in buf; Jc, drift
-T_ZID = 70  # 1 while Z = I and y0 = 0 (no equality to eliminate yet)
-T_OV, A_VV = 71, 72  # offset of v in buf; v's copy
-T_CE, T_CBIAS, T_CAFF, T_CVD = 73, 74, 75, 76  # columns of e, bias, a_ff, v_d in R (- nv)
-# the contact-force term (`_force_cost`): its mode (FORCE_*), Hl (k, k), gl (k,), the
-# weights w (k,) and references lambda_ref (k,) per force component
-T_FREG, A_HL, A_GL, A_WL, A_LREF = 77, 78, 79, 80, 81
-A_RS = 82  # the norms of the rows handed to DAQP before their normalization (`_reduce`)
-T_CVRAW = 83  # 1 while Cv, bl, bu hold the kept rows over w, not yet over v (`_rows_in_v`)
-TABLE_SIZE = 84
-# float parameters (the array at A_PAR)
-P_EPSQ, P_EPST, P_EPSL, P_RHO, P_MASS = 0, 1, 2, 3, 4
-P_RANK, P_CONV, P_FEAS, P_PTOL = 5, 6, 7, 8
-PARAM_SIZE = 9
-
-DAQP_INF = 1e30
-#: DAQP's sense bits
-ACTIVE, LOWER = 1, 2
-#: `solve`'s exit flag when DAQP is to be called from Python
-EXTERNAL = 99
-#: DAQP solves again from its working set plus the rows it left violated in their own
-#: units, at most this many times (`_hold_violated`)
-REFINE = 2
-
-OK, SINGULAR_CONTACTS, INCONSISTENT, NOT_CONVEX, FIXED_ROW_VIOLATED = 0, 2, 3, 4, 5
-#: the contact-force term's modes (T_FREG): none; on every force component (P = I); on
-#: the internal forces only (P = projector onto null(U^T Jc^T), under-actuation)
-FORCE_NONE, FORCE_ALL, FORCE_INTERNAL = 0, 1, 2
-
 
 # ---------------------------------------------------------------- memory
 
@@ -153,281 +181,7 @@ def _call3(typingctx, fn, a, b, c):  # pragma: no cover - runs inside numba
     return types.void(types.int64, types.int64, types.int64, types.int64), codegen
 
 
-# ---------------------------------------------------------------- small linear algebra
-
-
-#: the size (multiply-adds) from which `_product` calls BLAS: below it numba's np.dot
-#: costs more than the loops (its call and checks, ~0.3 us; the biped's problems)
-BLAS_MIN = 4096
-
-
-@_fast
-def _product(A, B, C):  # pragma: no cover - compiled into the kernels
-    """C = A B (A may be a transposed view; B, C 2-D or 1-D, C-contiguous): BLAS
-    (numba's np.dot) for a product of BLAS_MIN multiply-adds or more, else loops."""
-    m, k = A.shape
-    n = B.shape[1] if B.ndim == 2 else 1
-    if m * n * k >= BLAS_MIN:
-        np.dot(A, B, C)
-        return
-    if B.ndim == 1:
-        for i in range(m):
-            ai = A[i]
-            s = 0.0
-            for p in range(k):
-                s += ai[p] * B[p]
-            C[i] = s
-        return
-    for i in range(m):
-        ci = C[i]
-        for j in range(n):
-            ci[j] = 0.0
-        for p in range(k):
-            a = A[i, p]
-            if a != 0.0:
-                bp = B[p]
-                for j in range(n):
-                    ci[j] += a * bp[j]
-
-
-@_fast
-def _cholesky(A, n, tol):  # pragma: no cover - compiled into the kernels
-    """A[:n, :n] = L L^T in place (L in the lower triangle); False when a pivot is
-    <= tol * the largest diagonal entry (tol = 0: LAPACK dpotrf's test)."""
-    big = 0.0
-    for i in range(n):
-        big = max(big, A[i, i])
-    thr = tol * big
-    for j in range(n):
-        aj = A[j, :j]  # row views: numba vectorizes 1-D loops, not 2-D indexing
-        s = A[j, j]
-        for p in range(j):
-            s -= aj[p] * aj[p]
-        if not s > thr:
-            return False
-        d = math.sqrt(s)
-        A[j, j] = d
-        for i in range(j + 1, n):
-            ai = A[i, :j]
-            s = A[i, j]
-            for p in range(j):
-                s -= ai[p] * aj[p]
-            A[i, j] = s / d
-    return True
-
-
-@_fast
-def _lower_solve(L, n, b):  # pragma: no cover - compiled into the kernels
-    """b <- L^-1 b (L lower triangular n x n)."""
-    for i in range(n):
-        li = L[i, :i]
-        s = b[i]
-        for p in range(i):
-            s -= li[p] * b[p]
-        b[i] = s / L[i, i]
-
-
-@_fast
-def _upper_solve(L, n, b):  # pragma: no cover - compiled into the kernels
-    """b <- L^-T b (by rows of L: b[i] done, its multiple of L[i, :i] leaves b[:i])."""
-    for i in range(n - 1, -1, -1):
-        bi = b[i] / L[i, i]
-        b[i] = bi
-        li = L[i, :i]
-        for p in range(i):
-            b[p] -= li[p] * bi
-
-
-@_fast
-def _form_q(Vt, p, r, beta, Qt):  # pragma: no cover - compiled into the kernels
-    """Qt[:p, :p] = Q^T, Q = H_0 ... H_{r-1}, H_j = I - beta_j v_j v_j^T, v_j = Vt[j]
-    (column c of Q is row c of Qt: every inner loop runs along a row). Applied from
-    H_{r-1} down, as LAPACK's dorg2r: a column c < j is still e_c when H_j comes
-    (v_j is 0 above j), so H_j leaves it alone."""
-    for i in range(p):
-        for c in range(p):
-            Qt[i, c] = 1.0 if i == c else 0.0
-    for j in range(r - 1, -1, -1):
-        b = beta[j]
-        vj = Vt[j, j:p]  # row views: numba vectorizes 1-D loops, not 2-D indexing
-        for c in range(j, p):
-            qc = Qt[c, j:p]
-            s = 0.0
-            for i in range(p - j):
-                s += vj[i] * qc[i]
-            s *= b
-            for i in range(p - j):
-                qc[i] -= s * vj[i]
-
-
-@_fast
-def _householder(Xt, p, q, tol, Vt, Qt, perm, beta):  # pragma: no cover - compiled in
-    """Householder QR with column pivoting of X = Xt[:q, :p]^T (p x q), stored by its
-    columns (Xt's rows, so the inner loops are contiguous): the rank r (a pivot norm
-    <= tol stops it), R^T in Xt (R[i, j] = Xt[j, i]), X's column order in perm and
-    Qt = Q^T (p x p) formed (`_form_q`)."""
-    for c in range(q):
-        perm[c] = c
-    r = 0
-    for j in range(min(p, q)):
-        best, bn = j, -1.0
-        for c in range(j, q):
-            xc = Xt[c, j:p]  # row views, as in _form_q
-            s = 0.0
-            for i in range(p - j):
-                s += xc[i] * xc[i]
-            if s > bn:
-                best, bn = c, s
-        if not math.sqrt(bn) > tol:
-            break
-        if best != j:
-            for i in range(p):
-                Xt[j, i], Xt[best, i] = Xt[best, i], Xt[j, i]
-            perm[j], perm[best] = perm[best], perm[j]
-        alpha = math.sqrt(bn)
-        x0 = Xt[j, j]
-        if x0 > 0.0:
-            alpha = -alpha
-        for i in range(p):
-            Vt[j, i] = Xt[j, i] if i > j else 0.0
-        Vt[j, j] = x0 - alpha
-        vv = bn - x0 * x0 + (x0 - alpha) * (x0 - alpha)
-        b = 2.0 / vv if vv > 0.0 else 0.0
-        beta[j] = b
-        vj = Vt[j, j:p]
-        for c in range(j + 1, q):
-            xc = Xt[c, j:p]
-            s = 0.0
-            for i in range(p - j):
-                s += vj[i] * xc[i]
-            s *= b
-            for i in range(p - j):
-                xc[i] -= s * vj[i]
-        Xt[j, j] = alpha
-        for i in range(j + 1, p):
-            Xt[j, i] = 0.0
-        r += 1
-    _form_q(Vt, p, r, beta, Qt)
-    return r
-
-
-@_fast
-def _selection(A, n, m, trans, idx):  # pragma: no cover - compiled into the kernels
-    """True if each of the n rows of A[:n, :m] (its n columns, A being m x n, when
-    `trans`) is a unit vector e_j (then idx[i] = j): a selection, as S^+ = [0 I] and
-    U = [I; 0] of a floating base, whose products are then copies (exactly the dense
-    products' values)."""
-    for i in range(n):
-        idx[i] = -1
-        for j in range(m):
-            a = A[j, i] if trans else A[i, j]
-            if a == 1.0 and idx[i] < 0:
-                idx[i] = j
-            elif a != 0.0:
-                return False
-        if idx[i] < 0:
-            return False
-    return True
-
-
-# ---------------------------------------------------------------- the cost
-
-
-@_fast
-def _distribution(Jc, k, na, W, Wt, wkind, rho, Hd, gd, G, X):  # pragma: no cover
-    """Hd, gd of rho ||Pi_W (tau - tau_d)||_W^2 (wbc.solvers.wqp); W dense (na, na),
-    wkind 0 without torque tasks (W = I, tau_d = 0). Returns 0, or 2 if Jc Jc^T is
-    singular. G (k, k) and X (k, na) are scratch."""
-    for attempt in range(2):
-        use_w = wkind != 0 and attempt == 0
-        # JW = Jc W (k, na) in X
-        if use_w:
-            tr = 0.0
-            for i in range(na):
-                tr += W[i, i]
-            scale = rho * na / tr
-            for i in range(k):
-                for j in range(na):
-                    s = 0.0
-                    for p in range(na):
-                        s += Jc[i, p] * W[p, j]
-                    X[i, j] = s
-        else:
-            scale = rho
-            for i in range(k):
-                for j in range(na):
-                    X[i, j] = Jc[i, j]
-        # G = JW Jc^T
-        for i in range(k):
-            for j in range(k):
-                s = 0.0
-                for p in range(na):
-                    s += X[i, p] * Jc[j, p]
-                G[i, j] = s
-        if not _cholesky(G, k, 0.0):
-            if use_w:
-                continue  # Jc W Jc^T singular: W = I, tau_d = 0
-            return SINGULAR_CONTACTS
-        # Hd = scale JW^T G^-1 JW: with Y = L^-1 JW, Hd = scale Y^T Y
-        for j in range(na):  # columns of JW: L y = JW[:, j], in place in X
-            for i in range(k):
-                s = X[i, j]
-                for p in range(i):
-                    s -= G[i, p] * X[p, j]
-                X[i, j] = s / G[i, i]
-        for i in range(na):
-            for j in range(i, na):
-                s = 0.0
-                for p in range(k):
-                    s += X[p, i] * X[p, j]
-                Hd[i, j] = scale * s
-                Hd[j, i] = scale * s
-        if use_w:
-            # gd = -scale (G^-1 JW)^T Jc Wt = -scale Y^T L^-1 (Jc Wt), Y = L^-1 JW in X
-            u = np.empty(k)
-            for i in range(k):
-                s = 0.0
-                for p in range(na):
-                    s += Jc[i, p] * Wt[p]
-                for p in range(i):
-                    s -= G[i, p] * u[p]
-                u[i] = s / G[i, i]
-            for j in range(na):
-                s = 0.0
-                for p in range(k):
-                    s += X[p, j] * u[p]
-                gd[j] = -scale * s
-        else:
-            for j in range(na):
-                gd[j] = 0.0
-        return OK
-    return SINGULAR_CONTACTS  # not reached
-
-
-@_fast
-def _acc_cost(J, bias, accref, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: no cover
-    """H[:nv, :nv] = J^T diag(w) J + epsq I, g[:nv] = J^T diag(w) (bias - acc_ref) over
-    rows r0:r1 (w[i] per row, or wscalar when w is empty)."""
-    per_row = w.shape[0] > 0
-    for i in range(nv):
-        for j in range(nv):
-            H[i, j] = 0.0
-        g[i] = 0.0
-    for row in range(r0, r1):
-        wr = w[row] if per_row else wscalar
-        rr = wr * (bias[row] - accref[row])
-        for i in range(nv):
-            a = wr * J[row, i]
-            if a != 0.0:
-                hi, jr = H[i, :nv], J[row, :nv]  # row views, as in _form_q
-                for j in range(nv):
-                    hi[j] += a * jr[j]
-            g[i] += J[row, i] * rr
-    for i in range(nv):
-        H[i, i] += epsq
-
-
-@_fast
+@fast
 def _rows_cost(tab, R, kp, kd, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: no cover
     """`_acc_cost` for rows r0:r1 of the stacked task rows R = [J | e | bias | a_ff | ...]
     (columns at the table's T_C* offsets past nv): r = bias - acc_ref with acc_ref =
@@ -449,7 +203,7 @@ def _rows_cost(tab, R, kp, kd, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: n
         for i in range(nv):
             a = wr * R[row, i]
             if a != 0.0:
-                hi, rr_ = H[i, :nv], R[row, :nv]  # row views, as in _form_q
+                hi, rr_ = H[i, :nv], R[row, :nv]  # row views, as in form_q
                 for j in range(nv):
                     hi[j] += a * rr_[j]
             g[i] += R[row, i] * rr
@@ -457,461 +211,10 @@ def _rows_cost(tab, R, kp, kd, w, wscalar, r0, r1, nv, epsq, H, g):  # pragma: n
         H[i, i] += epsq
 
 
-@_fast
-def _torque_cost(W, Wt, wkind, epst, Hd, gd, dist, na, Ht, gt):  # pragma: no cover
-    """Ht = W + epst I + Hd, gt = -W tau_d + gd (the parts that are present); returns
-    True if the torque block is nonzero."""
-    any_ = wkind != 0 or dist or epst != 0.0
-    for i in range(na):
-        for j in range(na):
-            v = 0.0
-            if wkind != 0:
-                v += W[i, j]
-            if dist:
-                v += Hd[i, j]
-            Ht[i, j] = v
-        Ht[i, i] += epst
-        v = 0.0
-        if wkind != 0:
-            v -= Wt[i]
-        if dist:
-            v += gd[i]
-        gt[i] = v
-    return any_
-
-
-# ---------------------------------------------------------------- full form
-
-
-@jit(_I(_R2, _R1, _R1, _R1, _F, _I, _I, _R2, _R1, _I, _R2, _R1, _B, _R1, _W2, _W1))
-def full_cost(J, bias, accref, w, wscalar, r0, r1, W, Wt, wkind, Hd, gd, dist, eps, H, g):
-    """H (nx, nx), g (nx,) of the full form (1/2 x^T H x + g^T x) for the acceleration
-    rows r0:r1 of J (r = bias - acc_ref: pass acc_ref = 0 to give r as bias), the
-    torque tasks (W, W tau_d; wkind 0 for none), the distribution term (Hd, gd) if
-    `dist`, and eps = (eps_qdd, eps_tau, eps_lambda). nv, na from J and W; k = the
-    rest of H."""
-    nv, na = J.shape[1], W.shape[0]
-    nx = H.shape[0]
-    for i in range(nx):
-        for j in range(nx):
-            H[i, j] = 0.0
-        g[i] = 0.0
-    Hq = np.empty((nv, nv))
-    gq = np.empty(nv)
-    _acc_cost(J, bias, accref, w, wscalar, r0, r1, nv, eps[0], Hq, gq)
-    for i in range(nv):
-        for j in range(nv):
-            H[i, j] = Hq[i, j]
-        g[i] = gq[i]
-    Ht = np.empty((na, na))
-    gt = np.empty(na)
-    _torque_cost(W, Wt, wkind, eps[1], Hd, gd, dist, na, Ht, gt)
-    for i in range(na):
-        for j in range(na):
-            H[nv + i, nv + j] = Ht[i, j]
-        g[nv + i] = gt[i]
-    for i in range(nv + na, nx):
-        H[i, i] = eps[2]
-    return 0
-
-
-@jit(_I(_R2, _R2, _R1, _I, _F, _W2, _W1))
-def distribution(Jc, W, Wt, wkind, rho, Hd, gd):
-    """Hd (na, na), gd (na,) of the distribution term for contact Jacobian Jc (k, nv =
-    na), torque tasks (W dense, W tau_d; wkind 0 for none). Returns 0, or 2 when Jc Jc^T
-    is singular (also after the W = I fallback)."""
-    k, na = Jc.shape[0], W.shape[0]
-    G = np.empty((k, k))
-    X = np.empty((k, na))
-    return _distribution(Jc, k, na, W, Wt, wkind, rho, Hd, gd, G, X)
-
-
-@jit(types.void(_R2, _R2, _R1, _R2, _R1, _W2, _W1))
-def full_dynamics(M, S, h, Jc, drift, A, b):
-    """A x = b of the dynamics (2) and the contacts (7): [M, -S, -Jc^T; Jc, 0, 0],
-    [-h; -Jc_dot v]."""
-    nv, na, k = M.shape[0], S.shape[1], Jc.shape[0]
-    for i in range(nv + k):
-        for j in range(nv + na + k):
-            A[i, j] = 0.0
-    for i in range(nv):
-        for j in range(nv):
-            A[i, j] = M[i, j]
-        for j in range(na):
-            A[i, nv + j] = -S[i, j]
-        for j in range(k):
-            A[i, nv + na + j] = -Jc[j, i]
-        b[i] = -h[i]
-    for i in range(k):
-        for j in range(nv):
-            A[nv + i, j] = Jc[i, j]
-        b[nv + i] = -drift[i]
-
-
-# ---------------------------------------------------------------- reduced form: per tick
-
-
-@_fast
-def _row_norm_max(E, rows, cols):  # pragma: no cover - compiled into the kernels
-    big = 0.0
-    for i in range(rows):
-        s = 0.0
-        for j in range(cols):
-            s += E[i, j] * E[i, j]
-        big = max(big, s)
-    return math.sqrt(big)
-
-
-@_fast
-def _eliminate(tab, par, E, e, neq, ny, Z, y0):  # pragma: no cover - compiled in
-    """y0 (minimum norm) and Z (orthonormal null-space basis) of E y = e."""
-    tol = par[P_RANK] * _row_norm_max(E, neq, ny)
-    Xt = E.copy()  # X = E^T by its columns
-    Vt = np.empty((neq, ny))
-    Qt = np.empty((ny, ny))
-    perm = np.empty(neq, dtype=np.int64)
-    beta = np.empty(neq)
-    r = _householder(Xt, ny, neq, tol, Vt, Qt, perm, beta)
-    # R^T z1 = (P^T e)[:r], z2 = 0, y0 = Q[:, :r] z1
-    z = np.empty(r)
-    for i in range(r):
-        s = e[perm[i]]
-        for p in range(i):
-            s -= Xt[i, p] * z[p]
-        z[i] = s / Xt[i, i]
-    for i in range(ny):
-        y0[i] = 0.0
-    for p in range(r):
-        zp = z[p]
-        for i in range(ny):
-            y0[i] += Qt[p, i] * zp
-    for j in range(ny - r):
-        for i in range(ny):
-            Z[i, j] = Qt[r + j, i]
-    tab[T_NZ] = ny - r
-    # the dropped (dependent) equalities must hold at y0
-    scale = 1.0
-    for i in range(neq):
-        scale = max(scale, abs(e[i]))
-    for i in range(neq):
-        s = -e[i]
-        for j in range(ny):
-            s += E[i, j] * y0[j]
-        if abs(s) > par[P_FEAS] * scale * 1e3:
-            return INCONSISTENT
-    return OK
-
-
-
-
-@_fast
-def _force_cost(tab, Jc, k, nv, na, par):  # pragma: no cover - compiled into the kernels
-    """The contact-force term 1/2 (lambda - lambda_ref)^T Hl (lambda - lambda_ref) as
-    Hl (k, k) and gl = -Hl lambda_ref, with Hl = P W P, W = diag(w) (`wbc.solvers.wqp`):
-    P = I (FORCE_ALL), or (FORCE_INTERNAL) the orthogonal projector onto null(U^T Jc^T),
-    the contact forces that exert no generalized force on the unactuated coordinates
-    (U spans the complement of range(S)): their split is all the term decides, so it
-    never changes the accelerations the tasks can reach. null(U^T Jc^T) = the last
-    k - r columns N of Q in the Householder QR of Jc U (k, nv - na), r its rank to
-    `rank_tol`; P W P = N (N^T W N) N^T."""
-    Hl = _m(tab[A_HL], k, k)
-    gl = _v(tab[A_GL], k)
-    w = _v(tab[A_WL], k)
-    ref = _v(tab[A_LREF], k)
-    if tab[T_FREG] == FORCE_ALL:
-        for i in range(k):
-            for j in range(k):
-                Hl[i, j] = 0.0
-            Hl[i, i] = w[i]
-            gl[i] = -w[i] * ref[i]
-        return
-    m = nv - na
-    U = _m(tab[A_U], nv, m)
-    Xt = np.empty((m, k))  # X = Jc U (k, m) by its columns
-    sel = np.empty(m, dtype=np.int64)
-    if _selection(U, m, nv, True, sel):
-        for c in range(m):
-            for i in range(k):
-                Xt[c, i] = Jc[i, sel[c]]
-    else:
-        for c in range(m):
-            for i in range(k):
-                s = 0.0
-                for p in range(nv):
-                    s += Jc[i, p] * U[p, c]
-                Xt[c, i] = s
-    big = 0.0
-    for c in range(m):  # the largest row norm of U^T Jc^T
-        s = 0.0
-        for i in range(k):
-            s += Xt[c, i] * Xt[c, i]
-        big = max(big, s)
-    tol = par[P_RANK] * math.sqrt(big)
-    Vt = np.empty((max(m, 1), k))
-    Qt = np.empty((k, k))
-    perm = np.empty(max(m, 1), dtype=np.int64)
-    beta = np.empty(max(m, 1))
-    r = _householder(Xt, k, m, tol, Vt, Qt, perm, beta)
-    n0 = k - r
-    # N = Q[:, r:] = Qt[r:]^T; Y = N^T W N (n0, n0), Hl = N Y N^T
-    Y = np.empty((n0, n0))
-    for a in range(n0):
-        for b in range(a, n0):
-            s = 0.0
-            for i in range(k):
-                s += Qt[r + a, i] * w[i] * Qt[r + b, i]
-            Y[a, b] = s
-            Y[b, a] = s
-    NY = np.empty((k, n0))
-    for i in range(k):
-        for b in range(n0):
-            s = 0.0
-            for a in range(n0):
-                s += Qt[r + a, i] * Y[a, b]
-            NY[i, b] = s
-    for i in range(k):
-        for j in range(i, k):
-            s = 0.0
-            for b in range(n0):
-                s += NY[i, b] * Qt[r + b, j]
-            Hl[i, j] = s
-            Hl[j, i] = s
-    for i in range(k):
-        s = 0.0
-        for j in range(k):
-            s += Hl[i, j] * ref[j]
-        gl[i] = -s
-
-
-@_fast
-def _tick_reduced(tab, buf):  # pragma: no cover - compiled into the kernels
-    """The reduced form's part of a tick (after `_tick`): the rows Cy, ly, uy over y and
-    the elimination of the dynamics' and contacts' equalities (y0, Z)."""
-    nv, na, k, ny, nx = tab[T_NV], tab[T_NA], tab[T_K], tab[T_NY], tab[T_NX]
-    base = buf.ctypes.data
-    M = _m(base + 8 * tab[T_OM], nv, nv)
-    h = _v(base + 8 * tab[T_OH], nv)
-    Jc = _m(tab[A_JCS], k, nv)
-    drift = _v(tab[A_DRS], k)
-    mr = tab[T_MR]
-    par = _v(tab[A_PAR], PARAM_SIZE)
-    full = tab[T_FULL] != 0
-    T = _m(tab[A_T], na, ny)
-    t0 = _v(tab[A_T0], na)
-    Cx = _m(tab[A_CX], mr, nx)
-    lx = _v(tab[A_LX], mr)
-    ux = _v(tab[A_UX], mr)
-    # Cy = Cx P with x = P y + p0: [I 0; T; 0 I], p0 = [0; t0; 0]
-    Cy = _m(tab[A_CY], mr, ny)
-    ly = _v(tab[A_LY], mr)
-    uy = _v(tab[A_UY], mr)
-    for i in range(mr):
-        for j in range(nv):
-            Cy[i, j] = Cx[i, j]
-        for j in range(k):
-            Cy[i, nv + j] = Cx[i, nv + na + j]
-        shift = 0.0
-        for t in range(na):
-            c = Cx[i, nv + t]
-            if c != 0.0:
-                ci, tt = Cy[i], T[t]  # row views, as in _form_q
-                for j in range(ny):
-                    ci[j] += c * tt[j]
-                shift += c * t0[t]
-        ly[i] = lx[i] - shift
-        uy[i] = ux[i] - shift
-    # the equalities E y = e: contacts (7), then the rows of the dynamics outside range(S)
-    neq = tab[T_NEQ]
-    Z = _m(tab[A_Z], ny, ny)
-    y0 = _v(tab[A_Y0], ny)
-    if neq == 0:
-        for i in range(ny):
-            for j in range(ny):
-                Z[i, j] = 1.0 if i == j else 0.0
-            y0[i] = 0.0
-        tab[T_NZ] = ny
-        tab[T_ZID] = 1
-        return OK
-    tab[T_ZID] = 0
-    E = np.zeros((neq, ny))
-    e = np.empty(neq)
-    for i in range(k):
-        for j in range(nv):
-            E[i, j] = Jc[i, j]
-        e[i] = -drift[i]
-    if not full:
-        U = _m(tab[A_U], nv, nv - na)
-        sel = np.empty(nv - na, dtype=np.int64)
-        unit = _selection(U, nv - na, nv, True, sel)
-        for c in range(nv - na):
-            row = k + c
-            if unit:  # U^T [M, -Jc^T] and U^T h are rows sel[c]
-                a = sel[c]
-                for j in range(nv):
-                    E[row, j] = M[a, j]
-                for j in range(k):
-                    E[row, nv + j] = -Jc[j, a]
-                e[row] = -h[a]
-                continue
-            for j in range(nv):
-                s = 0.0
-                for p in range(nv):
-                    s += U[p, c] * M[p, j]
-                E[row, j] = s
-            for j in range(k):
-                s = 0.0
-                for p in range(nv):
-                    s += U[p, c] * Jc[j, p]
-                E[row, nv + j] = -s
-            s = 0.0
-            for p in range(nv):
-                s += U[p, c] * h[p]
-            e[row] = -s
-    return _eliminate(tab, par, E, e, neq, ny, Z, y0)
-
-
-@_fast
-def _actuation_map(Sp, M, h, Jc, na, nv, k, T, t0):  # pragma: no cover - compiled in
-    """T = S^+ [M, -Jc^T] (na, nv + k), t0 = S^+ h for a dense S^+."""
-    for i in range(na):
-        for j in range(nv):
-            s = 0.0
-            for p in range(nv):
-                s += Sp[i, p] * M[p, j]
-            T[i, j] = s
-        for j in range(k):
-            s = 0.0
-            for p in range(nv):
-                s += Sp[i, p] * Jc[j, p]
-            T[i, nv + j] = -s
-        s = 0.0
-        for p in range(nv):
-            s += Sp[i, p] * h[p]
-        t0[i] = s
-
-
-@_fast
-def _tick(tab, buf, W, Wt, wkind):  # pragma: no cover - compiled into the kernels
-    """What every level of a tick shares, full form: the contact rows Jc, Jc_dot v (to
-    their table buffers), T and t0, the distribution term (from the whole stack's torque
-    tasks W, W tau_d) and the constraint rows Cx, lx, ux (the base contact's mapped
-    through its force map). The State's numbers are read from `buf`. Returns a status
-    (module docstring)."""
-    nv, na, k, ny, nx = tab[T_NV], tab[T_NA], tab[T_K], tab[T_NY], tab[T_NX]
-    base = buf.ctypes.data
-    M = _m(base + 8 * tab[T_OM], nv, nv)
-    h = _v(base + 8 * tab[T_OH], nv)
-    Jcom = _m(base + 8 * tab[T_OJCOM], 3, nv)
-    comdrift = _v(base + 8 * tab[T_OCD], 3)
-    Jc = _m(tab[A_JCS], k, nv)
-    drift = _v(tab[A_DRS], k)
-    jrow = _iv(tab[A_JROW], k)
-    drow = _iv(tab[A_DROW], k)
-    for i in range(k):
-        o = jrow[i]
-        for j in range(nv):
-            Jc[i, j] = buf[o + j]
-        drift[i] = buf[drow[i]]
-    mr, mf, mb, bd, mg = tab[T_MR], tab[T_MF], tab[T_MB], tab[T_BD], tab[T_MG]
-    par = _v(tab[A_PAR], PARAM_SIZE)
-    full = tab[T_FULL] != 0
-    # T = S^+ [M, -Jc^T] (na, ny), t0 = S^+ h
-    T = _m(tab[A_T], na, ny)
-    t0 = _v(tab[A_T0], na)
-    if full:
-        for i in range(nv):
-            for j in range(nv):
-                T[i, j] = M[i, j]
-            for j in range(k):
-                T[i, nv + j] = -Jc[j, i]
-            t0[i] = h[i]
-    else:
-        Sp = _m(tab[A_SP], na, nv)
-        sel = np.empty(na, dtype=np.int64)
-        if _selection(Sp, na, nv, False, sel):
-            for i in range(na):
-                a = sel[i]
-                for j in range(nv):
-                    T[i, j] = M[a, j]
-                for j in range(k):
-                    T[i, nv + j] = -Jc[j, a]
-                t0[i] = h[a]
-        else:
-            _actuation_map(Sp, M, h, Jc, na, nv, k, T, t0)
-    # the distribution term
-    if tab[T_DIST] != 0 and k > 0:
-        G = _m(tab[A_S1], k, k)
-        X = _m(tab[A_S2], k, na)
-        status = _distribution(
-            Jc, k, na, W, Wt, wkind, par[P_RHO], _m(tab[A_HD], na, na), _v(tab[A_GD], na), G, X
-        )
-        if status != OK:
-            return status
-    # the contact-force term (its Hl, gl in their table buffers)
-    if tab[T_FREG] != FORCE_NONE and k > 0:
-        _force_cost(tab, Jc, k, nv, na, par)
-    # the full form's rows: the fixed ones, the base contact's, the generic ones
-    Cx = _m(tab[A_CX], mr, nx)
-    lx = _v(tab[A_LX], mr)
-    ux = _v(tab[A_UX], mr)
-    m0 = mf + mb
-    if m0 > 0:
-        C0 = _m(tab[A_C0], m0, nx)
-        lo0 = _v(tab[A_LO0], m0)
-        hi0 = _v(tab[A_HI0], m0)
-        for i in range(m0):
-            for j in range(nx):
-                Cx[i, j] = C0[i, j]
-            lx[i] = lo0[i]
-            ux[i] = hi0[i]
-    if mb > 0:
-        # F = A_F x + b_F: A_F = [m J_com[sel], 0, A0 (on lambda)], b_F = m Jcom_dot v - m g
-        K = _m(tab[A_K], mb, bd)
-        sel = _iv(tab[A_BSEL], bd)
-        mg_ = _v(tab[A_BMG], bd)
-        A0 = _m(tab[A_A0L], bd, k)
-        mass = par[P_MASS]
-        for i in range(mb):
-            row = mf + i
-            kb = 0.0
-            for d in range(bd):
-                c = K[i, d]
-                if c == 0.0:
-                    continue
-                a = sel[d]
-                for j in range(nv):
-                    Cx[row, j] += c * mass * Jcom[a, j]
-                for j in range(k):
-                    Cx[row, nv + na + j] += c * A0[d, j]
-                kb += c * (mass * comdrift[a] - mg_[d])
-            lx[row] -= kb
-            ux[row] -= kb
-    if mg > 0:
-        Cg = _m(tab[A_CG], mg, nx)
-        lg = _v(tab[A_LG], mg)
-        ug = _v(tab[A_UG], mg)
-        for i in range(mg):
-            row = m0 + i
-            for j in range(nx):
-                Cx[row, j] = Cg[i, j]
-            lx[row] = lg[i]
-            ux[row] = ug[i]
-    return OK
-
-
-@jit(_I(_TAB, _BUF, _R2, _R1, _I))
-def tick(tab, buf, W, Wt, wkind):
-    """What the levels of a tick share in the full form (the generic constraints' rows,
-    if any, in their buffers of the table): the distribution term (from the whole
-    stack's torque tasks W dense, W tau_d; wkind 0 for none) and the constraint rows
-    Cx, lx, ux (`_tick`). Returns a status (module docstring)."""
-    return _tick(tab, buf, W, Wt, wkind)
-
-
 # ---------------------------------------------------------------- reduced form: per level
 
 
-@_fast
+@fast
 def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - compiled in
     """Hw = Z^T Hy Z = L L^T, gv = L^-1 Z^T (Hy y0 + gy); the rows Cw = Cy Z with bounds
     shifted by Cy y0, those that the equalities fix checked and dropped, the others
@@ -937,7 +240,7 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
         s0 = np.zeros(mr)
     else:
         # Lw = Z^T Hy Z, gv = Z^T (Hy y0 + gy), the rows Cw = Cy Z and their values at
-        # y0: dense products (`_product`) on Zc, Z's nz columns made contiguous
+        # y0: dense products (`product`) on Zc, Z's nz columns made contiguous
         Zc = np.empty((ny, nz))
         for i in range(ny):
             for c in range(nz):
@@ -946,20 +249,20 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
         s0 = np.zeros(mr)
         if nz > 0:
             HZ = np.empty((ny, nz))
-            _product(Hy, Zc, HZ)
-            _product(Zc.T, HZ, Lw)
+            product(Hy, Zc, HZ)
+            product(Zc.T, HZ, Lw)
             q = np.empty(ny)
-            _product(Hy, y0, q)
+            product(Hy, y0, q)
             for i in range(ny):
                 q[i] += gy[i]
-            _product(Zc.T, q, gv)
+            product(Zc.T, q, gv)
             if mr > 0:
-                _product(Cy, Zc, CW)
+                product(Cy, Zc, CW)
         if mr > 0:
-            _product(Cy, y0, s0)
-    if nz > 0 and not _cholesky(Lw, nz, par[P_CONV]):
+            product(Cy, y0, s0)
+    if nz > 0 and not cholesky(Lw, nz, par[P_CONV]):
         return NOT_CONVEX
-    _lower_solve(Lw, nz, gv)
+    lower_solve(Lw, nz, gv)
     # rows
     ly = _v(tab[A_LY], mr)
     uy = _v(tab[A_UY], mr)
@@ -976,7 +279,7 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
         lo, hi = ly[i], uy[i]
         if lo == -np.inf and hi == np.inf:
             continue
-        ci, wi = Cy[i], CW[i]  # row views, as in _form_q
+        ci, wi = Cy[i], CW[i]  # row views, as in form_q
         n0, nw = 0.0, 0.0
         for p in range(ny):
             n0 += ci[p] * ci[p]
@@ -1005,7 +308,7 @@ def _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, locked):  # pragma: no cover - 
     return OK
 
 
-@_fast
+@fast
 def _rows_in_v(tab, nz):  # pragma: no cover - compiled into the kernels
     """The kept rows of `_reduce` (Cw over w, bounds in their own units) as DAQP's rows
     over v: Cv = Cw L^-T, normalized (their norms in rs), bounds clamped to DAQP's
@@ -1053,7 +356,7 @@ def _rows_in_v(tab, nz):  # pragma: no cover - compiled into the kernels
         bu[m] = hi if hi < DAQP_INF else DAQP_INF
 
 
-@_fast
+@fast
 def _finish(tab, nz):  # pragma: no cover - compiled into the kernels
     """w = L^-T v, y = y0 + Z w, x = [qdd; T y + t0; lambda]."""
     nv, na, k, ny = tab[T_NV], tab[T_NA], tab[T_K], tab[T_NY]
@@ -1063,12 +366,12 @@ def _finish(tab, nz):  # pragma: no cover - compiled into the kernels
     for c in range(nz):
         w[c] = xv[c]
     if nz > 0:
-        _upper_solve(Lw, nz, w)
+        upper_solve(Lw, nz, w)
     Z = _m(tab[A_Z], ny, ny)
     y0 = _v(tab[A_Y0], ny)
     ys = _v(tab[A_YS], ny)
     for i in range(ny):
-        zi = Z[i, :nz]  # a row view, as in _form_q
+        zi = Z[i, :nz]  # a row view, as in form_q
         s = y0[i]
         for c in range(nz):
             s += zi[c] * w[c]
@@ -1087,7 +390,7 @@ def _finish(tab, nz):  # pragma: no cover - compiled into the kernels
         x[nv + na + j] = ys[nv + j]
 
 
-@_fast
+@fast
 def _after_daqp(tab, slot, flag, iters):  # pragma: no cover - compiled into the kernels
     nz, mk, mr = tab[T_NZ], tab[T_MK], tab[T_MR]
     if flag == 4:  # optimal, but a row may be violated beyond primal_tol: check it
@@ -1125,9 +428,7 @@ def _after_daqp(tab, slot, flag, iters):  # pragma: no cover - compiled into the
     return (flag, iters)
 
 
-
-
-@_fast
+@fast
 def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock):
     """One level's QP in v (module docstring), after `tick`: the task rows r0:r1 of R
     (`_rows_cost`) with their weights (w per row, or wscalar when w is empty), the
@@ -1161,24 +462,24 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
                     for t in range(na):
                         s += Jt[i, t] * T[t, j]
                     L[row, j] = s
-            tol = par[P_RANK] * _row_norm_max(L, ml, ny)
+            tol = par[P_RANK] * row_norm_max(L, ml, ny)
             Xt = np.zeros((ml, nz))  # X = (L Z)^T (nz, ml) by its columns: L Z
             for i in range(ml):
                 for j in range(ny):
                     a = L[i, j]
                     if a != 0.0:
-                        xi, zj = Xt[i], Z[j, :nz]  # row views, as in _form_q
+                        xi, zj = Xt[i], Z[j, :nz]  # row views, as in form_q
                         for c in range(nz):
                             xi[c] += a * zj[c]
             Vt = np.empty((ml, nz))
             Qt = np.empty((nz, nz))
             perm = np.empty(ml, dtype=np.int64)
             beta = np.empty(ml)
-            r = _householder(Xt, nz, ml, tol, Vt, Qt, perm, beta)
+            r = householder(Xt, nz, ml, tol, Vt, Qt, perm, beta)
             if r > 0:
                 Zn = np.empty((ny, nz - r))  # Z Q[:, r:]
                 for i in range(ny):
-                    zi = Z[i, :nz]  # row views, as in _form_q
+                    zi = Z[i, :nz]  # row views, as in form_q
                     for c in range(nz - r):
                         qc = Qt[r + c]
                         s = 0.0
@@ -1224,7 +525,7 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
             for p in range(na):
                 a = Ht[i, p]
                 if a != 0.0:
-                    hi, tp = HtT[i], T[p]  # row views, as in _form_q
+                    hi, tp = HtT[i], T[p]  # row views, as in form_q
                     for j in range(ny):
                         hi[j] += a * tp[j]
         c = np.empty(na)
@@ -1236,17 +537,17 @@ def _level(tab, R, kp, kd, w, wscalar, r0, r1, W, Wt, wkind, lr0, lr1, Jt, lock)
         TH = np.zeros((ny, ny))  # T^T Ht T
         tc = np.zeros(ny)
         if na > 0:
-            _product(T.T, HtT, TH)
-            _product(T.T, c, tc)
+            product(T.T, HtT, TH)
+            product(T.T, c, tc)
         for i in range(ny):
-            hi, th = Hy[i], TH[i]  # row views, as in _form_q
+            hi, th = Hy[i], TH[i]  # row views, as in form_q
             for j in range(ny):
                 hi[j] += th[j]
             gy[i] += tc[i]
     return _reduce(tab, par, Hy, gy, Z, y0, nz, ny, mr, lock)
 
 
-@_fast
+@fast
 def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     """Solve the prepared level (after `level`): the unconstrained optimum v = -gv if it
     satisfies every row (to DAQP's primal tolerance; 1 iteration, as DAQP counts it),
@@ -1269,10 +570,10 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     for c in range(nz):
         w[c] = xv[c]
     if nz > 0:
-        _upper_solve(_m(tab[A_L], nz, nz), nz, w)
+        upper_solve(_m(tab[A_L], nz, nz), nz, w)
     feasible = True
     for i in range(mk):
-        ci = Cv[i]  # a row view, as in _form_q
+        ci = Cv[i]  # a row view, as in form_q
         s = 0.0
         for c in range(nz):
             s += ci[c] * w[c]
@@ -1315,7 +616,7 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
     return _after_daqp(tab, slot, flag, iters)
 
 
-@_fast
+@fast
 def _hold_violated(tab, mk, nz, ptol):  # pragma: no cover - compiled into the kernels
     """After DAQP's solution (xv, its multipliers lam): True if a row is violated beyond
     ptol (1 + |bound|) in the row's own units, and then DAQP's start for a new solve:
@@ -1354,7 +655,7 @@ def _hold_violated(tab, mk, nz, ptol):  # pragma: no cover - compiled into the k
     return found
 
 
-@_fast
+@fast
 def _start(tab, buf, R, groups, Wd, Wtd, dkind):  # pragma: no cover - compiled in
     """A tick's shared part: the built-in rows of R, `tick`'s and the reduced form's
     (module docstring), v copied; returns a status."""

@@ -318,7 +318,7 @@ def daqp_c_entry() -> tuple[int, int] | None:
         return None
     if not any(version == v or version.startswith(v + ".") for v in DAQP_LAYOUT_VERSIONS):
         return None
-    from wbc.kernels import qp as kq
+    from wbc.kernels import qp_table as kt
 
     # the kernel's fixed offsets (n, m, ms; exitflag, iter) against ctypes' layout
     if (DaqpProblemStruct.m.offset, DaqpResultStruct.exitflag.offset,
@@ -342,7 +342,7 @@ def daqp_c_entry() -> tuple[int, int] | None:
     H = np.array([[2.0, 0.5], [0.5, 1.0]])
     f = np.array([1.0, -1.0])
     A = np.array([[1.0, 1.0], [1.0, -1.0]])
-    bu, bl = np.array([0.2, 1.0]), np.array([-kq.DAQP_INF, -0.3])
+    bu, bl = np.array([0.2, 1.0]), np.array([-kt.DAQP_INF, -0.3])
     sense = np.zeros(2, dtype=np.intc)
     x, lam = np.zeros(2), np.zeros(2)
     prob = DaqpProblemStruct(2, 2, 0, *(a.ctypes.data for a in (H, f, A, bu, bl, sense)),

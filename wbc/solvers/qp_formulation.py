@@ -26,6 +26,9 @@ from wbc import checks
 from wbc.constraints import AffineRows, Constraint, ConstraintRows, Rows
 from wbc.exceptions import InvalidParameterError, SingularStackError, UnknownNameError
 from wbc.kernels import qp as kq
+from wbc.kernels import qp_cost as kc
+from wbc.kernels import qp_table as kt
+from wbc.kernels import qp_tick as ktick
 from wbc.kernels.rows import builtin_rows
 from wbc.model import State
 from wbc.solvers.base import Weighted, torque_quadratic
@@ -44,9 +47,9 @@ NO_GROUPS = np.zeros((0, 4), dtype=np.int64)
 
 
 _FAILURES = {
-    kq.INCONSISTENT: "the equality constraints are inconsistent",
-    kq.NOT_CONVEX: "the reduced Hessian is not positive definite (no unique solution)",
-    kq.FIXED_ROW_VIOLATED: "a constraint that the equalities fix is violated",
+    kt.INCONSISTENT: "the equality constraints are inconsistent",
+    kt.NOT_CONVEX: "the reduced Hessian is not positive definite (no unique solution)",
+    kt.FIXED_ROW_VIOLATED: "a constraint that the equalities fix is violated",
 }
 
 
@@ -211,7 +214,7 @@ def _actuation_terms(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     range(S), for an S of full column rank (InvalidParameterError otherwise). For a
     selection (S's nonzero rows are I, as S = [0; I] of a floating base) both are exact
     selections too, S^T and the unactuated unit columns: the kernels then copy rows
-    instead of multiplying (`wbc.kernels.qp._selection`)."""
+    instead of multiplying (`wbc.kernels.dense.selection`)."""
     nv, na = S.shape
     u, sv, _ = np.linalg.svd(S)
     if na and sv[-1] <= 1e-12 * sv[0]:
@@ -298,18 +301,18 @@ class Workspace:
         # corners have rank 6 in 12 rows, the contact-force term chooses their forces
         dist = bool(formulation.distribution and full and not state.contact_set.surfaces)
         eps = formulation.eps
-        par = np.zeros(kq.PARAM_SIZE)
-        par[kq.P_EPSQ], par[kq.P_EPST], par[kq.P_EPSL] = eps
-        par[kq.P_RHO] = formulation.distribution
-        par[kq.P_MASS] = state.mass
+        par = np.zeros(kt.PARAM_SIZE)
+        par[kt.P_EPSQ], par[kt.P_EPST], par[kt.P_EPSL] = eps
+        par[kt.P_RHO] = formulation.distribution
+        par[kt.P_MASS] = state.mass
         params = getattr(backend, "params", None) or {
             "rank_tol": 1e-10, "convexity_tol": 1e-14, "feasibility_tol": 1e-8,
             "primal_tol": 1e-9,
         }  # fmt: skip
-        par[kq.P_RANK] = params["rank_tol"]
-        par[kq.P_CONV] = params["convexity_tol"]
-        par[kq.P_FEAS] = params["feasibility_tol"]
-        par[kq.P_PTOL] = params["primal_tol"]
+        par[kt.P_RANK] = params["rank_tol"]
+        par[kt.P_CONV] = params["convexity_tol"]
+        par[kt.P_FEAS] = params["feasibility_tol"]
+        par[kt.P_PTOL] = params["primal_tol"]
         m1 = max(mr, 1)
         z = np.zeros
         # the State's numbers: read in its buffer, or (no usable buffer) in a copy of
@@ -350,37 +353,37 @@ class Workspace:
         self._res = qb.DaqpResultStruct(a["xv"].ctypes.data, a["lam"].ctypes.data)
         fn = getattr(backend, "function", 0) or 0
         settings = backend.settings_address if hasattr(backend, "settings_address") else 0
-        tab = np.zeros(kq.TABLE_SIZE, dtype=np.int64)
+        tab = np.zeros(kt.TABLE_SIZE, dtype=np.int64)
         ints = {
-            kq.T_NV: nv, kq.T_NA: na, kq.T_K: k, kq.T_NY: ny, kq.T_NX: nx, kq.T_MR: mr,
-            kq.T_MF: plan.mf, kq.T_MB: plan.mb, kq.T_BD: plan.bd, kq.T_MG: mg,
-            kq.T_NEQ: neq, kq.T_FULL: int(full), kq.T_DIST: int(dist), kq.T_NZ: ny,
-            kq.T_LEVELS: self.SLOTS, kq.T_CROUTE: int(fn != 0), kq.T_OM: oM, kq.T_OH: oH,
-            kq.T_OJCOM: oJ, kq.T_OCD: oC, kq.T_OV: oV, kq.T_CE: COLUMNS[0],
-            kq.T_CBIAS: COLUMNS[1], kq.T_CAFF: COLUMNS[2], kq.T_CVD: COLUMNS[3],
+            kt.T_NV: nv, kt.T_NA: na, kt.T_K: k, kt.T_NY: ny, kt.T_NX: nx, kt.T_MR: mr,
+            kt.T_MF: plan.mf, kt.T_MB: plan.mb, kt.T_BD: plan.bd, kt.T_MG: mg,
+            kt.T_NEQ: neq, kt.T_FULL: int(full), kt.T_DIST: int(dist), kt.T_NZ: ny,
+            kt.T_LEVELS: self.SLOTS, kt.T_CROUTE: int(fn != 0), kt.T_OM: oM, kt.T_OH: oH,
+            kt.T_OJCOM: oJ, kt.T_OCD: oC, kt.T_OV: oV, kt.T_CE: COLUMNS[0],
+            kt.T_CBIAS: COLUMNS[1], kt.T_CAFF: COLUMNS[2], kt.T_CVD: COLUMNS[3],
         }  # fmt: skip
         for i, v in ints.items():
             tab[i] = v
         order = {
-            kq.A_PAR: "par", kq.A_C0: "C0", kq.A_LO0: "lo0", kq.A_HI0: "hi0", kq.A_K: "K",
-            kq.A_BSEL: "sel", kq.A_BMG: "mg", kq.A_A0L: "A0", kq.A_SP: "Sp", kq.A_U: "U",
-            kq.A_T: "T", kq.A_T0: "t0", kq.A_HD: "Hd", kq.A_GD: "gd", kq.A_CX: "Cx",
-            kq.A_LX: "lx", kq.A_UX: "ux", kq.A_CY: "Cy", kq.A_LY: "ly", kq.A_UY: "uy",
-            kq.A_Z: "Z", kq.A_Y0: "y0", kq.A_YS: "ys", kq.A_L: "L", kq.A_GV: "gv",
-            kq.A_CV: "Cv", kq.A_BU: "bu", kq.A_BL: "bl", kq.A_SENSE: "sense",
-            kq.A_HID: "Hid", kq.A_XV: "xv", kq.A_LAM: "lam", kq.A_X: "x",
-            kq.A_ROWS: "rows", kq.A_WARM: "warm", kq.A_S1: "s1", kq.A_S2: "s2",
-            kq.A_S3: "s3", kq.A_CG: "Cg", kq.A_LG: "lg", kq.A_UG: "ug",
-            kq.A_JROW: "jrow", kq.A_DROW: "drow", kq.A_JCS: "Jcs", kq.A_DRS: "drs",
-            kq.A_VV: "vv", kq.A_HL: "Hl", kq.A_GL: "gl", kq.A_WL: "wl",
-            kq.A_LREF: "lref", kq.A_RS: "rs",
+            kt.A_PAR: "par", kt.A_C0: "C0", kt.A_LO0: "lo0", kt.A_HI0: "hi0", kt.A_K: "K",
+            kt.A_BSEL: "sel", kt.A_BMG: "mg", kt.A_A0L: "A0", kt.A_SP: "Sp", kt.A_U: "U",
+            kt.A_T: "T", kt.A_T0: "t0", kt.A_HD: "Hd", kt.A_GD: "gd", kt.A_CX: "Cx",
+            kt.A_LX: "lx", kt.A_UX: "ux", kt.A_CY: "Cy", kt.A_LY: "ly", kt.A_UY: "uy",
+            kt.A_Z: "Z", kt.A_Y0: "y0", kt.A_YS: "ys", kt.A_L: "L", kt.A_GV: "gv",
+            kt.A_CV: "Cv", kt.A_BU: "bu", kt.A_BL: "bl", kt.A_SENSE: "sense",
+            kt.A_HID: "Hid", kt.A_XV: "xv", kt.A_LAM: "lam", kt.A_X: "x",
+            kt.A_ROWS: "rows", kt.A_WARM: "warm", kt.A_S1: "s1", kt.A_S2: "s2",
+            kt.A_S3: "s3", kt.A_CG: "Cg", kt.A_LG: "lg", kt.A_UG: "ug",
+            kt.A_JROW: "jrow", kt.A_DROW: "drow", kt.A_JCS: "Jcs", kt.A_DRS: "drs",
+            kt.A_VV: "vv", kt.A_HL: "Hl", kt.A_GL: "gl", kt.A_WL: "wl",
+            kt.A_LREF: "lref", kt.A_RS: "rs",
         }  # fmt: skip
         for i, name in order.items():
             tab[i] = a[name].ctypes.data
-        tab[kq.A_PROB] = ctypes.addressof(self._prob)
-        tab[kq.A_RES] = ctypes.addressof(self._res)
-        tab[kq.A_SET] = settings
-        tab[kq.A_FN] = fn
+        tab[kt.A_PROB] = ctypes.addressof(self._prob)
+        tab[kt.A_RES] = ctypes.addressof(self._res)
+        tab[kt.A_SET] = settings
+        tab[kt.A_FN] = fn
         self.tab = tab
         self.x = a["x"]
         self._S = S
@@ -419,7 +422,7 @@ class Workspace:
         if self.k:
             a["wl"][: self.k] = w
             a["lref"][: self.k] = ref
-        self.tab[kq.T_FREG] = mode if self.k else kq.FORCE_NONE
+        self.tab[kt.T_FREG] = mode if self.k else kt.FORCE_NONE
         self._force_version = f.force_version
 
     def _load(self, state: State, generic: Rows) -> None:
@@ -443,11 +446,11 @@ class Workspace:
 
     def tick(self, state: State, W: np.ndarray, Wt: np.ndarray, wkind: int,
              generic: Rows) -> None:  # fmt: skip
-        """Run `wbc.kernels.qp.tick` now (the full form's shared parts: constraint rows,
+        """Run `wbc.kernels.qp_tick.tick` now (the full form's shared parts: constraint rows,
         distribution term); SingularStackError when Jc Jc^T is singular."""
         self._load(state, generic)
-        status = kq.tick(self.tab, self.buffer(state), W, Wt, wkind)
-        if status == kq.SINGULAR_CONTACTS:
+        status = ktick.tick(self.tab, self.buffer(state), W, Wt, wkind)
+        if status == kt.SINGULAR_CONTACTS:
             raise SingularStackError("Jc Jc^T is singular or not positive definite")
         self.failure = _FAILURES.get(status) if status else None
 
@@ -488,13 +491,13 @@ class Workspace:
                                                 wk, lock[0], lock[1], lock[2], self.slot,
                                                 warm)  # fmt: skip
         if status:
-            if status == kq.SINGULAR_CONTACTS:
+            if status == kt.SINGULAR_CONTACTS:
                 raise SingularStackError("Jc Jc^T is singular or not positive definite")
             self.failure = _FAILURES.get(status, f"status {status}")
             # a failed tick leaves no null-space basis: its levels all go to the fallback
-            self._tick_failed = lock is None and status == kq.INCONSISTENT
+            self._tick_failed = lock is None and status == kt.INCONSISTENT
             return 0, 0
-        if flag == kq.EXTERNAL:
+        if flag == kt.EXTERNAL:
             flag, iters = self._python_daqp(options)
         return flag, iters
 
@@ -517,7 +520,7 @@ class Workspace:
         failure before or in DAQP, which they hand to the fallback; DAQP called from
         Python). The rows of R are filled either way."""
         st = self.state
-        if not self.tab[kq.T_CROUTE]:
+        if not self.tab[kt.T_CROUTE]:
             builtin_rows(st.buf, R, groups)
             return None
         buf, groups = self._kernel_input(R, groups)
@@ -536,9 +539,9 @@ class Workspace:
         import daqp
 
         tab, a = self.tab, self.arrays
-        nz, mk = int(tab[kq.T_NZ]), int(tab[kq.T_MK])
+        nz, mk = int(tab[kt.T_NZ]), int(tab[kt.T_MK])
         iterations = 0
-        for attempt in range(1 + kq.REFINE):  # as the kernel's C route (`kq._solve`)
+        for attempt in range(1 + kt.REFINE):  # as the kernel's C route (`kq._solve`)
             x, _, flag, info = daqp.solve(
                 a["Hid"][: nz * nz].reshape(nz, nz), a["gv"][:nz],
                 a["Cv"][: mk * nz].reshape(mk, nz), a["bu"][:mk], a["bl"][:mk],
@@ -548,7 +551,7 @@ class Workspace:
             if flag > 0:
                 a["xv"][:nz] = x
                 a["lam"][:mk] = info["lam"][:mk]
-            if flag != 1 or attempt == kq.REFINE or not kq.hold_violated(tab):
+            if flag != 1 or attempt == kt.REFINE or not kq.hold_violated(tab):
                 break
         return kq.finish(tab, self.slot, int(flag), iterations)
 
@@ -590,11 +593,11 @@ class Workspace:
         H, g = np.empty((nx, nx)), np.empty(nx)
         J, bias, acc_ref, wv, ws, r0, r1, W, Wt, wkind = cost
         a = self.arrays
-        kq.full_cost(J, bias, acc_ref, wv, ws, r0, r1, W, Wt, wkind, a["Hd"], a["gd"],
+        kc.full_cost(J, bias, acc_ref, wv, ws, r0, r1, W, Wt, wkind, a["Hd"], a["gd"],
                      self.dist and k > 0, self.eps, H, g)  # fmt: skip
         nl = sum((r1_ - r0_) + Jt.shape[0] for r0_, r1_, Jt, _ in locks)
         A, b = np.zeros((nv + k + nl, nx)), np.empty(nv + k + nl)
-        kq.full_dynamics(state.M, self._S, state.h, state.Jc, state.contact_drift, A, b)
+        kc.full_dynamics(state.M, self._S, state.h, state.Jc, state.contact_drift, A, b)
         row = nv + k
         for r0_, r1_, Jt, x in locks:
             m = r1_ - r0_
@@ -603,7 +606,7 @@ class Workspace:
             n = m + Jt.shape[0]
             b[row : row + n] = A[row : row + n].dot(x)
             row += n
-        if self.tab[kq.T_FREG] != kq.FORCE_NONE and k:
+        if self.tab[kt.T_FREG] != kt.FORCE_NONE and k:
             H[nv + na :, nv + na :] += a["Hl"][:k, :k]
             g[nv + na :] += a["gl"][:k]
         C, lo, hi = a["Cx"][:mr].copy(), a["lx"][:mr].copy(), a["ux"][:mr].copy()
@@ -729,8 +732,8 @@ class QpFormulation:
                     f"the force reference of {name!r} has {force.size} entries, the contact "
                     f"{dim}" + (" (or 3, its net force)" if dim == 12 else "")
                 )
-        mode = kq.FORCE_NONE if not np.any(w > 0.0) else (
-            kq.FORCE_ALL if full else kq.FORCE_INTERNAL)  # fmt: skip
+        mode = kt.FORCE_NONE if not np.any(w > 0.0) else (
+            kt.FORCE_ALL if full else kt.FORCE_INTERNAL)  # fmt: skip
         return mode, w, ref
 
     # -------------------------------------------------- the hot path
@@ -766,7 +769,7 @@ class QpFormulation:
         """Equalities A x = b: the dynamics (2) and the contact constraint (7)."""
         nv, k = state.nv, state.nk
         A, b = np.zeros((nv + k, state.nx)), np.empty(nv + k)
-        kq.full_dynamics(state.M, state.actuation, state.h, state.Jc, state.contact_drift,
+        kc.full_dynamics(state.M, state.actuation, state.h, state.Jc, state.contact_drift,
                          A, b)  # fmt: skip
         return A, b
 
@@ -807,7 +810,7 @@ class QpFormulation:
         wv, ws = (_EMPTY, float(w)) if np.ndim(w) == 0 else (np.asarray(w, float), 0.0)
         H, g = np.empty((nx, nx)), np.empty(nx)
         zero = np.zeros(J.shape[0])
-        kq.full_cost(J, r, zero, wv, ws, 0, J.shape[0], Wd, Wtd, kind, Hd, gd, dist, self.eps,
+        kc.full_cost(J, r, zero, wv, ws, 0, J.shape[0], Wd, Wtd, kind, Hd, gd, dist, self.eps,
                      H, g)  # fmt: skip
         return H, g
 
@@ -825,7 +828,7 @@ class QpFormulation:
         Wd, Wtd, kind = self.dense(W, Wt, na)
         Hd, gd = np.empty((na, na)), np.empty(na)
         Jc = np.ascontiguousarray(state.Jc, dtype=float)
-        if kq.distribution(Jc, Wd, Wtd, kind, self.distribution, Hd, gd) != kq.OK:
+        if kc.distribution(Jc, Wd, Wtd, kind, self.distribution, Hd, gd) != kt.OK:
             raise SingularStackError("Jc Jc^T is singular or not positive definite")
         return Hd, gd
 

@@ -30,7 +30,7 @@ Contact forces. Where the dynamics leave contact forces free (an under-actuated 
 forces in null(U^T Jc^T), U spanning the unactuated directions, exert no force on the
 base; two soles' 24 corner forces leave 18 free) the contact-force term picks them:
 P is the orthogonal projector onto null(U^T Jc^T) (computed per tick in the kernel,
-`wbc.kernels.qp._force_cost`), W_f = diag(w) per force component, lambda_ref the
+`wbc.kernels.qp_tick._force_cost`), W_f = diag(w) per force component, lambda_ref the
 references (0 by default: the least-norm split). It acts on internal forces only, so it
 never changes the accelerations the tasks get (a reference moves the split as far as
 internal forces can: the net wrench stays the motion's). Full actuation: P = I (then

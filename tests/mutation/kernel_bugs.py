@@ -74,6 +74,19 @@ BUGS = [
      "corner drift: the classical acceleration (12 rows inconsistent while a sole turns)"),
     ("wbc/kernels/qp.py", "            gy[nv + i] += gl[i]\n", "",
      ["tests/test_surface_contact.py"], "force term: the references' gradient left out"),
+    ("wbc/kernels/dense.py", "        for c in range(j, p):\n            qc = Qt[c, j:p]",
+     "        for c in range(j + 1, p):\n            qc = Qt[c, j:p]",
+     ["tests/test_qp_kernels.py", "tests/test_floating_base.py"],
+     "Householder Q: reflector j skips its own column (LAPACK's dorg2r starts at j)"),
+    ("wbc/kernels/dense.py", "            if a == 1.0 and idx[i] < 0:",
+     "            if a != 0.0 and idx[i] < 0:", ["tests/test_qp_kernels.py", "tests/test_solvers.py"],
+     "selection: a scaled unit row taken for a selection"),
+    ("wbc/kernels/qp.py", "                xj[m] -= a * xp[m]", "                xj[m] += a * xp[m]",
+     ["tests/test_hqp_every_tick.py", "tests/test_qp_kernels.py"],
+     "rows over v: the batched substitution's sign"),
+    ("wbc/kernels/dense.py", "                s += ai[p] * B[p]", "                s += ai[p] * B[k - 1 - p]",
+     ["tests/test_qp_kernels.py", "tests/test_solver_fixtures.py"],
+     "product: the small matrix-vector loop reads B reversed"),
 ]
 
 

@@ -22,11 +22,13 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "tsid_peer.py"
 def _load():
     spec = importlib.util.spec_from_file_location("tsid_peer", SCRIPT)
     module = importlib.util.module_from_spec(spec)
+    sys.modules["tsid_peer"] = module  # benchmarks/tsid_talos.py imports it by name
     spec.loader.exec_module(module)
     return module
 
 
 peer = _load()
+tt = peer.talos_module()  # benchmarks/tsid_talos.py
 
 
 @pytest.fixture(scope="module")
@@ -127,18 +129,18 @@ def test_end_to_end_with_the_tsid_venv():
 
 @pytest.fixture(scope="module")
 def talos():
-    return peer.talos_robot()
+    return tt.talos_robot()
 
 
 @pytest.fixture(scope="module")
 def talos_exported(talos, tmp_path_factory):
-    path = peer.export_talos(tmp_path_factory.mktemp("tsid") / "talos.npz", talos, 6)
+    path = tt.export_talos(tmp_path_factory.mktemp("tsid") / "talos.npz", talos, 6)
     return peer.load_states(path)
 
 
 def test_talos_export_holds_the_states_and_settings(talos, talos_exported):
     st = talos_exported
-    qs, vs = peer.talos_sway(talos, 6)
+    qs, vs = tt.talos_sway(talos, 6)
     np.testing.assert_array_equal(st["q_time"], qs)
     np.testing.assert_array_equal(st["v_time"], vs)
     assert st["q_check"].shape == (2, 39) and st["v_check"].shape == (2, 38)
@@ -149,7 +151,7 @@ def test_talos_export_holds_the_states_and_settings(talos, talos_exported):
     assert Path(str(st["urdf"])).name == "talos_reduced.urdf"
     for sole in talos.contacts.values():  # the problem's contact settings
         assert (sole.mu, sole.f_min, sole.f_max) == tuple(
-            peer.TALOS[k] for k in ("mu", "f_min", "f_max")
+            tt.TALOS[k] for k in ("mu", "f_min", "f_max")
         )
 
 
@@ -164,7 +166,7 @@ def test_talos_check_states_have_level_soles_at_rest_and_a_light_foot(talos, tal
         for f in st["soles"]:
             np.testing.assert_allclose(s.frame(str(f)).rot, np.eye(3), rtol=0, atol=1e-14)
             assert np.abs(s.frame(str(f)).vel).max() < 1e-14
-    wqp = peer.talos_wbc_solutions(talos, st, "matched", "wqp")
+    wqp = tt.talos_wbc_solutions(talos, st, "matched", "wqp")
     left, right = (wqp[1]["forces"][f][2::3] for f in st["soles"])
     assert 0.05 < left.sum() / (left.sum() + right.sum()) < 0.15
     assert np.sum(left < 1e-6) >= 1
@@ -179,7 +181,7 @@ def test_talos_model_check_of_the_urdf_with_the_armature(talos_exported):
     st = talos_exported
     model = pin.buildModelFromUrdf(str(st["urdf"]), pin.JointModelFreeFlyer())
     model.armature[:] = st["armature"]
-    check = peer._talos_model_check(pin, model, st, [str(f) for f in st["soles"]])
+    check = tt._talos_model_check(pin, model, st, [str(f) for f in st["soles"]])
     assert check["masses_equal"]
     assert max(check[k] for k in ("M", "h", "com", "frames")) < 1e-12
 
@@ -194,14 +196,14 @@ def test_talos_server_without_tsid_is_typed(talos_exported, tmp_path):
     path = tmp_path / "t.npz"
     np.savez(path, **talos_exported)
     with pytest.raises(peer.TsidUnavailable):
-        peer.TsidServer(sys.executable, path)
+        tt.TsidServer(sys.executable, path)
 
 
 def test_talos_failed_equality_check_exits_1(monkeypatch, capsys):
     def failing(*_args, **_kwargs):
         return {"check_passed": False, "check_worst": 3e-4}
 
-    monkeypatch.setattr(peer, "measure_talos", failing)
+    monkeypatch.setattr(tt, "measure_talos", failing)
     assert peer.main(["--robot", "talos", "--json"]) == 1
     assert "equality check failed" in capsys.readouterr().err
 
@@ -217,11 +219,11 @@ def test_talos_end_to_end_with_the_tsid_venv():
     r = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
-    assert out["check_passed"] and out["check_worst"] <= peer.TALOS_TOL
+    assert out["check_passed"] and out["check_worst"] <= tt.TALOS_TOL
     mc = out["tsid"]["model_check"]
     assert mc["masses_equal"] and max(mc[k] for k in ("M", "h", "com", "frames")) < 1e-12
-    assert set(out["timing"]) == {f"{c}/{n}" for c in peer.TALOS_CONFIGS
-                                  for n in ("tsid", *peer.TALOS_SOLVERS)}  # fmt: skip
+    assert set(out["timing"]) == {f"{c}/{n}" for c in tt.TALOS_CONFIGS
+                                  for n in ("tsid", *tt.TALOS_SOLVERS)}  # fmt: skip
     assert all(t["failures"] == 0 for t in out["timing"].values())
     assert out["samples_per_series"] == 20
     light = out["equality"]["matched/wqp"][1]

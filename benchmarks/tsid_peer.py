@@ -372,7 +372,8 @@ def inner(states_path: str | Path, samples: int, warmup: int) -> dict[str, Any]:
 
     st = load_states(states_path)
     model = pin.buildModelFromUrdf(str(st["urdf"]))
-    check = _model_check(pin, model, st)
+    check = model_check(pin, model, st["q"], st["v"], st,
+                        {FOOT: st["oMf_foot"], TRUNK: st["oMf_trunk"]})  # fmt: skip
     robot = tsid.RobotWrapper(model, tsid.FIXED_BASE_SYSTEM, False)
     form = tsid.InverseDynamicsFormulationAccForce("tsid", robot, False)
     nv = robot.nv
@@ -481,26 +482,28 @@ def inner(states_path: str | Path, samples: int, warmup: int) -> dict[str, Any]:
     }
 
 
-def _model_check(pin: Any, model: Any, st: dict[str, np.ndarray]) -> dict[str, Any]:
-    """Max abs differences of the URDF model's M, h, CoM and frames from build_model()'s
-    over the states (exported by the driver), and whether the masses agree."""
+def model_check(pin: Any, model: Any, qs: Any, vs: Any, st: dict[str, np.ndarray],
+                frames: dict[str, Any]) -> dict[str, Any]:  # fmt: skip
+    """Max abs differences of TSID's model from wbc's at the states (qs, vs): M, h, CoM
+    (wbc's in st["M"], st["h"], st["com"]) and the placements of `frames` (a frame's
+    name -> its 4 x 4 placement per state); and whether the bodies' masses (st["masses"])
+    agree, to 1e-12 kg."""
     data = model.createData()
-    foot, trunk = model.getFrameId(FOOT), model.getFrameId(TRUNK)
     err = {"M": 0.0, "h": 0.0, "com": 0.0, "frames": 0.0}
-    for k in range(len(st["q"])):
-        q, v = st["q"][k], st["v"][k]
-        pin.computeAllTerms(model, data, q, v)
+    ids = {f: model.getFrameId(f) for f in frames}
+    for k in range(len(qs)):
+        pin.computeAllTerms(model, data, qs[k], vs[k])
         pin.updateFramePlacements(model, data)
         M = np.triu(data.M) + np.triu(data.M, 1).T
         err["M"] = max(err["M"], float(np.abs(M - st["M"][k]).max()))
         err["h"] = max(err["h"], float(np.abs(data.nle - st["h"][k]).max()))
         err["com"] = max(err["com"], float(np.abs(data.com[0] - st["com"][k]).max()))
-        for fid, key in ((foot, "oMf_foot"), (trunk, "oMf_trunk")):
-            d = np.abs(data.oMf[fid].homogeneous - st[key][k]).max()
+        for f, placements in frames.items():
+            d = np.abs(data.oMf[ids[f]].homogeneous - placements[k]).max()
             err["frames"] = max(err["frames"], float(d))
     masses = sorted(i.mass for i in model.inertias if i.mass > 0)
     expected = sorted(m for m in st["masses"] if m > 0)
-    return {**err, "masses_equal": bool(np.array_equal(masses, expected))}
+    return {**err, "masses_equal": bool(np.allclose(masses, expected, rtol=0, atol=1e-12))}
 
 
 # ------------------------------------------------------------------------------- main

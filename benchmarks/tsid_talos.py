@@ -87,6 +87,7 @@ from tsid_peer import (
     _percentile_us,
     check_tsid,
     load_states,
+    model_check,
 )
 
 #
@@ -567,7 +568,7 @@ def inner_talos(states_path: str | Path, reply_fd: int) -> None:
     stages: list[tuple[int, int, int]] = []
     _robot, form0, _com, _solver = forms["default"]
     reply({
-        "ready": True, "model_check": _talos_model_check(pin, model, st, soles),
+        "ready": True, "model_check": talos_model_check(pin, model, st, soles),
         "sizes": {"nVar": form0.nVar, "nEq": form0.nEq, "nIn": form0.nIn},
         "versions": {"tsid": version("tsid"), "pinocchio": pin.__version__,
                      "numpy": np.__version__, "python": sys.version.split()[0]},
@@ -642,23 +643,9 @@ def _sample(tsid: Any, value: Any) -> Any:
     return s
 
 
-def _talos_model_check(pin: Any, model: Any, st: dict[str, np.ndarray], soles: list[str]
-                       ) -> dict[str, Any]:  # fmt: skip
-    """Max abs differences of TSID's model (URDF + armature) from wbc's: M, h, CoM and the
-    sole placements at the check states; and whether the bodies' masses agree."""
-    data = model.createData()
-    err = {"M": 0.0, "h": 0.0, "com": 0.0, "frames": 0.0}
-    for k in range(len(st["q_check"])):
-        q, v = st["q_check"][k], st["v_check"][k]
-        pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        M = np.triu(data.M) + np.triu(data.M, 1).T
-        err["M"] = max(err["M"], float(np.abs(M - st["M"][k]).max()))
-        err["h"] = max(err["h"], float(np.abs(data.nle - st["h"][k]).max()))
-        err["com"] = max(err["com"], float(np.abs(data.com[0] - st["com"][k]).max()))
-        for i, f in enumerate(soles):
-            d = np.abs(data.oMf[model.getFrameId(f)].homogeneous - st["oMf_soles"][k][i]).max()
-            err["frames"] = max(err["frames"], float(d))
-    masses = sorted(i.mass for i in model.inertias if i.mass > 0)
-    expected = sorted(m for m in st["masses"] if m > 0)
-    return {**err, "masses_equal": bool(np.allclose(masses, expected, rtol=0, atol=1e-12))}
+def talos_model_check(pin: Any, model: Any, st: dict[str, np.ndarray], soles: list[str]
+                      ) -> dict[str, Any]:  # fmt: skip
+    """`model_check` of TSID's model (URDF + armature) at the check states, the soles'
+    placements included."""
+    frames = {f: st["oMf_soles"][:, i] for i, f in enumerate(soles)}
+    return model_check(pin, model, st["q_check"], st["v_check"], st, frames)

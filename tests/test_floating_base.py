@@ -71,6 +71,26 @@ def test_qp_solvers_on_a_floating_base(name: str) -> None:
         assert sol.forces[foot][2] >= 10.0 - 1e-6
 
 
+@pytest.mark.parametrize("name", ["wqp", "hqp"])
+def test_qp_solvers_with_geared_actuation(name: str) -> None:
+    """S = [0; G], G = diag(2, 0.5, ...) (gear ratios): S^+ is not a selection, so the
+    kernels multiply by it (`wbc.kernels.dense.selection` refuses it) and the dynamics
+    hold with the geared torques."""
+    robot, q, v = humanoid()
+    na = robot.model.nv - 6
+    S = np.vstack((np.zeros((6, na)), np.diag(np.where(np.arange(na) % 2, 0.5, 2.0))))
+    geared = RobotModel(robot.model, frames=(*FEET, HAND),
+                        contacts=[Contact(f, mu=0.8) for f in FEET], actuation=S)  # fmt: skip
+    state = geared.update(q, v, FEET)
+    sol = get_solver(name).solve(stack(state), state)
+    lam = sol.x[state.nv + state.na :]
+    scale = np.abs(state.h).max()
+    np.testing.assert_allclose(state.M @ sol.qdd + state.h, S @ sol.tau + state.Jc.T @ lam,
+                               atol=1e-6 * scale)  # fmt: skip
+    for task in ("com", "hand"):
+        np.testing.assert_allclose(sol.residuals[task], 0.0, atol=1e-5)
+
+
 def test_full_actuation_laws_refuse_a_floating_base() -> None:
     robot, q, v = humanoid()
     state = robot.update(q, v, FEET)

@@ -181,7 +181,7 @@ def test_talos_model_check_of_the_urdf_with_the_armature(talos_exported):
     st = talos_exported
     model = pin.buildModelFromUrdf(str(st["urdf"]), pin.JointModelFreeFlyer())
     model.armature[:] = st["armature"]
-    check = tt._talos_model_check(pin, model, st, [str(f) for f in st["soles"]])
+    check = tt.talos_model_check(pin, model, st, [str(f) for f in st["soles"]])
     assert check["masses_equal"]
     assert max(check[k] for k in ("M", "h", "com", "frames")) < 1e-12
 

@@ -114,6 +114,18 @@ def row_norm_max(E, rows, cols):  # pragma: no cover - compiled into the kernels
 
 
 @fast
+def reflect(v, x, beta):  # pragma: no cover - compiled into the kernels
+    """x <- (I - beta v v^T) x, a Householder reflector applied to the row view x (1-D
+    views: numba vectorizes their loops, not 2-D indexing)."""
+    s = 0.0
+    for i in range(v.shape[0]):
+        s += v[i] * x[i]
+    s *= beta
+    for i in range(v.shape[0]):
+        x[i] -= s * v[i]
+
+
+@fast
 def form_q(Vt, p, r, beta, Qt):  # pragma: no cover - compiled into the kernels
     """Qt[:p, :p] = Q^T, Q = H_0 ... H_{r-1}, H_j = I - beta_j v_j v_j^T, v_j = Vt[j]
     (column c of Q is row c of Qt: every inner loop runs along a row). Applied from
@@ -124,15 +136,9 @@ def form_q(Vt, p, r, beta, Qt):  # pragma: no cover - compiled into the kernels
             Qt[i, c] = 1.0 if i == c else 0.0
     for j in range(r - 1, -1, -1):
         b = beta[j]
-        vj = Vt[j, j:p]  # row views: numba vectorizes 1-D loops, not 2-D indexing
+        vj = Vt[j, j:p]
         for c in range(j, p):
-            qc = Qt[c, j:p]
-            s = 0.0
-            for i in range(p - j):
-                s += vj[i] * qc[i]
-            s *= b
-            for i in range(p - j):
-                qc[i] -= s * vj[i]
+            reflect(vj, Qt[c, j:p], b)
 
 
 @fast
@@ -171,13 +177,7 @@ def householder(Xt, p, q, tol, Vt, Qt, perm, beta):  # pragma: no cover - compil
         beta[j] = b
         vj = Vt[j, j:p]
         for c in range(j + 1, q):
-            xc = Xt[c, j:p]
-            s = 0.0
-            for i in range(p - j):
-                s += vj[i] * xc[i]
-            s *= b
-            for i in range(p - j):
-                xc[i] -= s * vj[i]
+            reflect(vj, Xt[c, j:p], b)
         Xt[j, j] = alpha
         for i in range(j + 1, p):
             Xt[j, i] = 0.0

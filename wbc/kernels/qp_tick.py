@@ -265,53 +265,43 @@ def _tick_reduced(tab, buf):  # pragma: no cover - compiled into the kernels
         e[i] = -drift[i]
     if not full:
         U = _m(tab[A_U], nv, nv - na)
-        sel = np.empty(nv - na, dtype=np.int64)
-        unit = selection(U, nv - na, nv, True, sel)
+        eh = np.empty(nv - na)
+        _dynamics_rows(U, True, M, h, Jc, nv - na, nv, k, E[k:], eh)
         for c in range(nv - na):
-            row = k + c
-            if unit:  # U^T [M, -Jc^T] and U^T h are rows sel[c]
-                a = sel[c]
-                for j in range(nv):
-                    E[row, j] = M[a, j]
-                for j in range(k):
-                    E[row, nv + j] = -Jc[j, a]
-                e[row] = -h[a]
-                continue
-            for j in range(nv):
-                s = 0.0
-                for p in range(nv):
-                    s += U[p, c] * M[p, j]
-                E[row, j] = s
-            for j in range(k):
-                s = 0.0
-                for p in range(nv):
-                    s += U[p, c] * Jc[j, p]
-                E[row, nv + j] = -s
-            s = 0.0
-            for p in range(nv):
-                s += U[p, c] * h[p]
-            e[row] = -s
+            e[k + c] = -eh[c]
     return _eliminate(tab, par, E, e, neq, ny, Z, y0)
 
 
 @fast
-def _actuation_map(Sp, M, h, Jc, na, nv, k, T, t0):  # pragma: no cover - compiled in
-    """T = S^+ [M, -Jc^T] (na, nv + k), t0 = S^+ h for a dense S^+."""
-    for i in range(na):
+def _dynamics_rows(A, trans, M, h, Jc, n, nv, k, out, oh):  # pragma: no cover - compiled in
+    """out = A [M, -Jc^T] (n, nv + k) and oh = A h, for A = S^+ (n x nv) or, `trans`,
+    A = U^T (U: nv x n): the rows of the dynamics that give tau = T y + t0 (S^+) and
+    those outside range(S) (U^T). Copies of rows when A is a selection (`selection`)."""
+    sel = np.empty(n, dtype=np.int64)
+    if selection(A, n, nv, trans, sel):
+        for i in range(n):
+            a = sel[i]
+            for j in range(nv):
+                out[i, j] = M[a, j]
+            for j in range(k):
+                out[i, nv + j] = -Jc[j, a]
+            oh[i] = h[a]
+        return
+    for i in range(n):
         for j in range(nv):
             s = 0.0
             for p in range(nv):
-                s += Sp[i, p] * M[p, j]
-            T[i, j] = s
+                s += (A[p, i] if trans else A[i, p]) * M[p, j]
+            out[i, j] = s
         for j in range(k):
             s = 0.0
             for p in range(nv):
-                s += Sp[i, p] * Jc[j, p]
-            T[i, nv + j] = -s
+                s += (A[p, i] if trans else A[i, p]) * Jc[j, p]
+            out[i, nv + j] = -s
         s = 0.0
         for p in range(nv):
-            s += Sp[i, p] * h[p]
-        t0[i] = s
+            s += (A[p, i] if trans else A[i, p]) * h[p]
+        oh[i] = s
 
 
 @fast
@@ -350,18 +340,7 @@ def _tick(tab, buf, W, Wt, wkind):  # pragma: no cover - compiled into the kerne
                 T[i, nv + j] = -Jc[j, i]
             t0[i] = h[i]
     else:
-        Sp = _m(tab[A_SP], na, nv)
-        sel = np.empty(na, dtype=np.int64)
-        if selection(Sp, na, nv, False, sel):
-            for i in range(na):
-                a = sel[i]
-                for j in range(nv):
-                    T[i, j] = M[a, j]
-                for j in range(k):
-                    T[i, nv + j] = -Jc[j, a]
-                t0[i] = h[a]
-        else:
-            _actuation_map(Sp, M, h, Jc, na, nv, k, T, t0)
+        _dynamics_rows(_m(tab[A_SP], na, nv), False, M, h, Jc, na, nv, k, T, t0)
     # the distribution term
     if tab[T_DIST] != 0 and k > 0:
         G = _m(tab[A_S1], k, k)

@@ -19,6 +19,7 @@ from wbc.sim.interface import relabel
 BIPED = B.Biped()
 URDF_BIPED = B.Biped(model=B.load_urdf_model())
 RNG_SEED = 20240611
+ZERO5 = np.zeros(5)
 POINTS = ("hip", "swing_foot", "trunk_tip", "stance_knee_frame", "swing_knee_frame")
 
 
@@ -35,14 +36,14 @@ def states(n: int = 8):
     return [random_state(rng) for _ in range(n)]
 
 
-def double_support_state(rng: np.random.Generator):
-    """A consistent double-support (q, v): front foot on z = 0, v = Gamma qda."""
+def double_support_state(rng: np.random.Generator, z: float = 0.0):
+    """A consistent double-support (q, v): front foot on z (0: level), v = Gamma qda."""
     for _ in range(100):
         q, v = random_state(rng)
         hip = BIPED.hip(q)
-        if hip[1] < 0.5:
+        if hip[1] < 0.5 + max(z, 0.0):
             continue
-        foot = np.array([hip[0] + rng.uniform(-0.3, 0.4), 0.0])
+        foot = np.array([hip[0] + rng.uniform(-0.3, 0.4), z])
         try:
             q = BIPED.front_leg_ik(q, foot)
         except IKError:
@@ -259,9 +260,56 @@ def test_gamma_and_kkt_give_the_same_accelerations_and_forces(seed):
         # the foot does not accelerate (eq. (7) differentiated) and eq. (2) holds with J^T lambda
         jc = BIPED.swing_foot_jacobian(q)
         np.testing.assert_allclose(jc @ a_g + BIPED.swing_foot_drift(q, v), [0, 0], atol=1e-9)
-        if not kw:
-            lhs = BIPED.mass_matrix(q) @ a_g + BIPED.nonlinear_effects(q, v)
-            np.testing.assert_allclose(lhs, tau + jc.T @ l_g, atol=1e-8)
+        # eq. (2) with J_c^T lambda and the load's J_p^T f (both methods read the loads)
+        lhs = BIPED.mass_matrix(q) @ a_g + BIPED.nonlinear_effects(q, v)
+        push = BIPED.point_jacobian("trunk_tip", q).T @ loads[0].force if kw else 0.0
+        np.testing.assert_allclose(lhs, tau + jc.T @ l_g + push, atol=1e-8)
+
+
+@pytest.mark.parametrize("z", [0.12, -0.08])
+def test_closed_chain_with_the_front_foot_on_a_step(z):
+    """On level feet rotating q1 moves the front foot straight up (J_c[x, q1] = 0), so
+    the terms of Gamma with J_c[x, q1] are tested here, with the front foot on a step."""
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q, v = double_support_state(rng, z)
+        jc = BIPED.swing_foot_jacobian(q)
+        assert abs(jc[0, 0]) > 0.05
+        gamma, gd = BIPED.closed_chain(q, v)
+        np.testing.assert_allclose(jc @ gamma, np.zeros((2, 3)), atol=1e-12)
+        np.testing.assert_allclose(gamma[[0, 1, 4]], np.eye(3), atol=0)
+        np.testing.assert_allclose(jc @ gd + BIPED.swing_foot_drift(q, v), 0.0, atol=1e-9)
+        tau = rng.normal(scale=50.0, size=5)
+        a_g, l_g = BIPED.closed_chain_dynamics(q, v, tau, "gamma")
+        a_k, l_k = BIPED.closed_chain_dynamics(q, v, tau, "kkt")
+        np.testing.assert_allclose(a_g, a_k, atol=1e-9 * max(1.0, np.abs(a_k).max()))
+        np.testing.assert_allclose(l_g, l_k, atol=1e-9 * max(1.0, np.abs(l_k).max()))
+
+
+def test_straight_front_knee_gives_nan_not_an_exception():
+    """At an exactly straight front knee (det J_34 = 0) the chain has no solution: the
+    rates, Gamma and the gamma dynamics are NaN (the plant's guards see it), no raise."""
+    q = np.array([1.2, 0.3, 2.9, 0.0, 0.1])
+    gamma, gd = BIPED.closed_chain(q, np.ones(5))
+    assert np.isnan(gamma[2:4, :2]).all() and np.isnan(gd[2:4]).all()
+    qdd, lam = BIPED.closed_chain_dynamics(q, ZERO5, np.ones(5), "gamma")
+    assert np.isnan(qdd).all() and np.isnan(lam).all()
+
+
+def test_the_eq7_check_is_relative_to_the_rates():
+    """`closed_chain_dynamics` accepts J_c v up to 1e-8 max(1, |v|_inf): absolute for
+    slow rates, relative for fast ones."""
+    q, v = double_support_state(np.random.default_rng(1))
+    jc = BIPED.swing_foot_jacobian(q)
+    drift = np.linalg.pinv(jc) @ np.array([1.0, 0.0])  # moves the foot forward at 1 m/s
+    slow = 0.5 * v / np.abs(v).max()
+    BIPED.closed_chain_dynamics(q, slow + 0.5e-8 * drift, ZERO5)
+    with pytest.raises(InvalidParameterError, match="J_c v = 0"):
+        BIPED.closed_chain_dynamics(q, slow + 1.5e-8 * drift, ZERO5)
+    fast = 20.0 * v / np.abs(v).max()
+    BIPED.closed_chain_dynamics(q, fast + 1e-7 * drift, ZERO5)  # < 1e-8 * 20
+    with pytest.raises(InvalidParameterError, match="J_c v = 0"):
+        BIPED.closed_chain_dynamics(q, fast + 3e-7 * drift, ZERO5)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -285,6 +333,11 @@ def test_front_leg_ik_reaches_the_target_on_the_knee_branch():
         np.testing.assert_array_equal(qn[[0, 1, 4]], q[[0, 1, 4]])
     with pytest.raises(IKError, match=r"out of reach.*cos\(q4\)"):
         BIPED.front_leg_ik(q, [1.5, 0.0])
+    # just beyond the stretched leg (0.96 m from the hip): cos(q4) = 1.17
+    hip, down = BIPED.hip(q), np.array([0.3, -1.0]) / math.hypot(0.3, 1.0)
+    BIPED.front_leg_ik(q, hip + 0.95 * down)
+    with pytest.raises(IKError, match="out of reach"):
+        BIPED.front_leg_ik(q, hip + 1.0 * down)
 
 
 # ------------------------------------------------------------------------ external forces
@@ -311,6 +364,14 @@ def test_external_force_acts_as_jacobian_transpose(force):
     # a later call with a load on another joint carries nothing over from this one
     qdd = BIPED.forward_dynamics(q, v0, g, loads=(B.PointForce("swing_foot", force),))
     np.testing.assert_allclose(m @ qdd, BIPED.swing_foot_jacobian(q).T @ f, atol=1e-9)
+
+
+def test_point_force_stores_the_checked_tuples():
+    """force and offset are kept as float tuples (the frozen dataclass stays hashable)."""
+    p = B.PointForce("hip", np.array([1, 2]), [0.1, 0])
+    assert p.force == (1.0, 2.0) and type(p.force) is tuple
+    assert p.offset == (0.1, 0.0) and type(p.offset) is tuple
+    assert hash(p) == hash(B.PointForce("hip", (1.0, 2.0), (0.1, 0.0)))
 
 
 # ------------------------------------------------------------------------ input checks

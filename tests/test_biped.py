@@ -100,9 +100,18 @@ def test_standing_geometry():
 # ------------------------------------------------------------------------ URDF
 
 
-def test_shipped_urdf_is_generated_from_the_defaults():
+def test_shipped_urdf_is_generated_from_the_defaults(tmp_path, monkeypatch):
     shipped = Path(B.__file__).parent / B.URDF_PATH
     assert shipped.read_text() == B.to_urdf(B.BipedParams())
+    # the defaults of load_urdf_model and write_urdf are that file (built here, not at import)
+    model = B.load_urdf_model()
+    assert model.name == B.build_model().name == "biped5"
+    assert {f.name for f in model.frames} >= set(B.FRAMES)
+    from wbc.sim import biped_model
+
+    target = tmp_path / "shipped.urdf"
+    monkeypatch.setattr(biped_model, "_shipped_urdf", lambda: target)
+    assert B.write_urdf() == target and target.read_text() == shipped.read_text()
 
 
 @pytest.mark.parametrize(("q", "v"), states())
@@ -333,6 +342,10 @@ def test_front_leg_ik_reaches_the_target_on_the_knee_branch():
         np.testing.assert_array_equal(qn[[0, 1, 4]], q[[0, 1, 4]])
     with pytest.raises(IKError, match=r"out of reach.*cos\(q4\)"):
         BIPED.front_leg_ik(q, [1.5, 0.0])
+    # a shank shorter than the thigh cannot reach a foot within 0.18 m of the hip
+    short = B.Biped(B.BipedParams(shank_length=0.3))
+    with pytest.raises(IKError, match="out of reach"):
+        short.front_leg_ik(q, short.hip(q) + np.array([0.0, -0.1]))  # cos(q4) = -1.08
     # just beyond the stretched leg (0.96 m from the hip): cos(q4) = 1.17
     hip, down = BIPED.hip(q), np.array([0.3, -1.0]) / math.hypot(0.3, 1.0)
     BIPED.front_leg_ik(q, hip + 0.95 * down)

@@ -14,6 +14,7 @@ from scipy.optimize import fsolve
 from wbc.exceptions import InvalidParameterError, ShapeError, SimulationError, UnknownNameError
 from wbc.sim import biped as B
 from wbc.sim.bench import HOLD_POSTURE, WALK_POSTURE, HoldPD, SteppingPD
+from wbc.sim.contacts import ViolationEpisodes, contact_forces
 from wbc.sim.hybrid import (
     ControlOutput,
     EventKind,
@@ -201,9 +202,7 @@ def test_impact_loss_matches_eq6_at_the_event():
     """A free fall onto the ground under constant torque; loss compared with Biped.impact."""
     tau = BIPED.gravity_torque(HOLD_POSTURE) + np.array([0, 0, -5.0, 0, 0])
     sim = HybridSimulator()
-    log = ClosedLoop(lambda t, s: tau, sim).run(
-        SimState(q=HOLD_POSTURE, v=ZERO), 0.5, max_steps=1
-    )
+    log = ClosedLoop(lambda t, s: tau, sim).run(SimState(q=HOLD_POSTURE, v=ZERO), 0.5, max_steps=1)
     (td,) = log.events_of(EventKind.TOUCHDOWN)
     assert log.outcome is Outcome.OK and sim.state.mode is Mode.DOUBLE and sim.state.step == 1
     d = td.details
@@ -298,6 +297,7 @@ def test_a_lifted_foot_pushed_down_lands_again(recontact):
     assert kinds[0] is EventKind.TAKEOFF
     if not recontact:
         assert sim.outcome is Outcome.FOOT_BELOW_GROUND and sim.state.stance_leg == 1
+        assert sim.state.mode is Mode.SINGLE and sim.state.front_foot is None  # lifted
         return
     assert sim.outcome is None and kinds[-1] is EventKind.RECONTACT
     (rc,) = [e for e in events if e.kind is EventKind.RECONTACT]
@@ -393,6 +393,62 @@ def test_static_contact_forces(lam):
     np.testing.assert_allclose(hold.front_force, 0.0)
 
 
+@pytest.mark.parametrize("method", ["kkt", "gamma"])
+def test_contact_forces_of_a_robot_held_still_under_a_push(method):
+    """tau = g - J_c^T lambda - J_p^T f holds the robot still under the push f: qdd = 0,
+    the front foot carries lambda and the stance foot the rest of m g and of -f."""
+    push = B.PointForce("hip", (60.0, -40.0))
+    f, loads = np.array(push.force), BIPED.resolve_loads((push,))
+    q = HOLD_POSTURE
+    tau = BIPED.gravity_torque(q) - BIPED.point_jacobian("hip", q).T @ f
+    qdd, f_stance, f_front = contact_forces(BIPED, q, ZERO, tau, Mode.SINGLE, method, loads, f)
+    np.testing.assert_allclose(qdd, 0.0, atol=1e-9)
+    np.testing.assert_allclose(f_stance, [-f[0], MG - f[1]], atol=1e-8)
+    np.testing.assert_array_equal(f_front, 0.0)
+    q, lam = ds_state(), np.array([30.0, 200.0])
+    tau = static_torque(q, lam) - BIPED.point_jacobian("hip", q).T @ f
+    qdd, f_stance, f_front = contact_forces(BIPED, q, ZERO, tau, Mode.DOUBLE, method, loads, f)
+    np.testing.assert_allclose(qdd, 0.0, atol=1e-9)
+    np.testing.assert_allclose(f_front, lam, atol=1e-8)
+    np.testing.assert_allclose(f_stance, [-lam[0] - f[0], MG - lam[1] - f[1]], atol=1e-8)
+
+
+def test_initial_double_support_on_a_raised_floor_with_a_given_front_foot():
+    """The front foot of an initial double support is checked against the ground under
+    its x, here 5 cm up, and may be given (it must be where the swing foot is)."""
+    q = ds_state()
+    terrain = Terrain(edges=(0.06,), heights=(0.0, 0.05))  # ground z = 0 only below x = 0.06
+    stance = np.array([0.5, 0.05])
+    front = stance + BIPED.swing_foot(q)
+    assert front[0] > 0.06
+    for given in (None, front):
+        sim = HybridSimulator(terrain=terrain)
+        state = sim.reset(SimState(q=q, v=ZERO, mode=Mode.DOUBLE, stance_foot=stance,
+                                   front_foot=given))  # fmt: skip
+        np.testing.assert_allclose(state.front_foot, front, atol=1e-12)
+    with pytest.raises(SimulationError, match="differs from the swing foot"):
+        HybridSimulator(terrain=terrain).reset(
+            SimState(q=q, v=ZERO, mode=Mode.DOUBLE, stance_foot=stance, front_foot=front + 1e-3)
+        )
+
+
+def test_a_small_pull_opens_a_violation_episode():
+    """Any pulling force (f_z < 0) is a unilateral violation, however small."""
+    events = []
+    episodes = ViolationEpisodes(lambda kind, **details: events.append((kind, details)))
+    assert not episodes
+    episodes.sample(0.0, [("stance", np.array([0.0, -0.5]))], 1.0)
+    assert episodes
+    episodes.sample(0.1, [("stance", np.array([0.0, 10.0]))], 1.0)
+    assert not episodes
+    assert events == [
+        (
+            EventKind.UNILATERAL_VIOLATION,
+            {"t": 0.0, "samples": 1, "foot": "stance", "t_end": 0.1, "peak": 0.5, "t_peak": 0.0},
+        )
+    ]
+
+
 def test_violations_are_recorded_or_strict():
     q = ds_state()
     state = SimState(q=q, v=ZERO, mode=Mode.DOUBLE)
@@ -429,6 +485,7 @@ def test_push_starting_between_samples_can_end_a_strict_run():
     assert lax.outcome is Outcome.OK
     (episode,) = lax.events_of(EventKind.UNILATERAL_VIOLATION)
     assert episode.t == pytest.approx(0.0101) and episode.details["t_end"] == pytest.approx(0.0201)
+    assert episode.details["foot"] == "stance"  # single support: the one foot
     assert episode.details["peak"] > 50.0
 
 
@@ -465,6 +522,26 @@ def test_foot_below_ground_and_riser():
     log = run(SteppingPD(), SimState(q=WALK_POSTURE, v=ZERO), 1.0, terrain=riser)
     assert log.outcome is Outcome.FOOT_BELOW_GROUND
     assert log.events[-1].details["guard"] == "terrain riser"
+
+
+def test_an_unarmed_foot_in_front_stumbles_even_with_recontact():
+    """A re-contact is for a foot behind the stance foot; one 0.17 m in front that is
+    pushed into the ground before it is armed ends the run (a stumble)."""
+    q = ds_state(0.6)
+    assert 0.1 < BIPED.swing_foot(q)[0] < 0.3
+    push = static_torque(q, [0.0, 0.0]) + BIPED.swing_foot_jacobian(q).T @ [0.0, -50.0]
+    log = run(lambda t, s: push, SimState(q=q, v=ZERO), 0.1)
+    assert log.outcome is Outcome.FOOT_BELOW_GROUND
+    assert not log.events_of(EventKind.RECONTACT)
+
+
+def test_record_every_sample_and_a_one_row_log():
+    """N = 1 is a valid thinning (every sample, as "all"), and max_rows = 1 a valid bound."""
+    assert SimConfig(record=1).record_every == 1
+    ctl, state = HoldPD(HOLD_POSTURE), SimState(q=HOLD_POSTURE, v=ZERO)
+    every = run(ctl, state, 0.002, SimConfig(record=1))
+    np.testing.assert_array_equal(every.t, run(ctl, state, 0.002).t)
+    assert len(run(ctl, state, 0.002, SimConfig(max_rows=1))) == 1
 
 
 def test_diverged_on_a_non_finite_torque():
@@ -543,6 +620,8 @@ def test_stepwise_api_and_read_only_state():
         assert events == []
     assert sim.state.t == pytest.approx(1e-3)
     np.testing.assert_allclose(sim.state.stance_force, [0.0, MG], atol=1e-6)
+    with pytest.raises(ValueError):
+        sim.tau[0] = 1.0  # the held torque is the plant's, read-only
     log = sim.finish()
     assert log.outcome is Outcome.OK and len(log) == 11
     with pytest.raises(SimulationError, match="ended"):
@@ -616,6 +695,8 @@ def test_bad_setups_raise():
         HybridSimulator(forces=[ExternalForce("nose", (1.0, 0.0), 0.0, 1.0)])
     with pytest.raises(InvalidParameterError, match="duration"):
         ExternalForce("hip", (1.0, 0.0), 0.0, 0.0)
+    with pytest.raises(ShapeError, match="offset"):  # at construction, not at the run
+        ExternalForce("hip", (1.0, 0.0), 0.0, 1.0, offset=(0.0, 0.0, 1.0))
     with pytest.raises(SimulationError, match="reset"):
         HybridSimulator().step(ZERO)
 

@@ -268,6 +268,72 @@ def test_with_solver_keeps_the_changed_fields_and_takes_the_new_defaults():
     assert custom.with_solver("wqp").swing_force_kp == 1e4  # a changed field is kept
 
 
+def test_vlo_metrics_are_interpolated_at_the_crossing(runs):
+    """A step's VLO is where the CoM passes over the stance foot: the log interpolated at
+    t_end has the CoM over the foot (to round-off), and the robot's energy there."""
+    log = runs["wqp"].log
+    rel_x = log.com[:, 0] - log.stance_foot[:, 0]
+    for s in runs["wqp"].steps:
+        i = int(np.searchsorted(log.t, s.t_end))
+        assert log.t[i - 1] <= s.t_end <= log.t[i]  # inside its sample interval
+        assert abs(np.interp(s.t_end, log.t[i - 1 : i + 1], rel_x[i - 1 : i + 1])) < 1e-12
+        energy = np.interp(s.t_end, log.t[i - 1 : i + 1], log.total_energy[i - 1 : i + 1])
+        assert s.robot_energy_vlo == pytest.approx(energy, rel=1e-12)
+
+
+def test_phase_profiles_sample_each_step_at_equal_phase():
+    """Row k is y at t_start + phi step_time of step k, phi = linspace(0, 1, points)."""
+    import dataclasses
+
+    from wbc.sim.gait import StepMetrics, phase_profiles
+
+    zero = {f.name: 0.0 for f in dataclasses.fields(StepMetrics)}
+    steps = [
+        StepMetrics(**{**zero, "index": 0, "t_start": 0.0, "t_end": 1.0, "step_time": 1.0}),
+        StepMetrics(**{**zero, "index": 1, "t_start": 1.0, "t_end": 3.0, "step_time": 2.0}),
+    ]
+    t = np.linspace(0.0, 3.0, 301)
+    y = 2.0 * t + 1.0  # linear: interpolation is exact
+    prof = phase_profiles(t, y, steps)
+    assert prof.shape == (2, 101)
+    phi = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(prof[0], 2.0 * phi + 1.0, atol=1e-12)
+    np.testing.assert_allclose(prof[1], 2.0 * (1.0 + 2.0 * phi) + 1.0, atol=1e-12)
+    assert phase_profiles(t, y, steps, points=5).shape == (2, 5)
+
+
+def test_the_friction_cone_uses_the_params_mu(gait):
+    """The walking stacks' friction cone is WalkingParams.mu, not the cone's default."""
+    from wbc.constraints import FrictionCone
+
+    c = WalkingController(WalkingParams.for_solver("wqp", mu=0.6), gait=gait)
+    cones = [k for st in c.stacks.values() for k in st.constraints if isinstance(k, FrictionCone)]
+    assert cones and all(k.mu == 0.6 for k in cones)
+
+
+def test_each_swing_starts_at_the_lifted_foot(gait):
+    """At every take-off the new swing plan starts where the lifted foot is: the swing
+    task's error xi is 0 at the first single-support state (phase 0)."""
+    from wbc.sim.interface import takeoff_state
+
+    errors = []
+
+    def at_takeoff(controller):
+        def control(t, s):
+            out = controller(t, s)
+            if out.request_takeoff:
+                s1 = takeoff_state(s)
+                e, _, _ = controller.swing.residual(controller.robot.update(s1.q, s1.v, (), t))
+                errors.append(float(np.abs(e).max()))
+            return out
+
+        return control
+
+    r = walk(WalkingParams.for_solver("wqp"), 2, gait=gait, disturbances=[at_takeoff], **QUIET)
+    assert r.outcome is Outcome.OK and len(errors) >= 2
+    assert max(errors) < 1e-9
+
+
 def test_converged_fixed_point_of_the_last_five_steps():
     """Mean and spread (max - min) of the last 5 VLO points by default. Kills in
     wbc.sim.gait: the default `last`, max + min for the spreads, and to_dict."""

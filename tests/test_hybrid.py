@@ -474,6 +474,18 @@ def test_violations_are_recorded_or_strict():
     assert log.outcome is Outcome.UNILATERAL_VIOLATION and log.t[-1] == 0.0
 
 
+def test_episodes_open_at_a_touchdown_close_there():
+    """At mu = 0 any tangential force is outside the cone: the stance foot's episodes
+    are open at the touchdowns and closed there, with the touchdown's time as t_end."""
+    log = run(SteppingPD(), SimState(q=WALK_POSTURE, v=ZERO), 1.2, SimConfig(mu=0.0))
+    touchdowns = [e.t for e in log.events_of(EventKind.TOUCHDOWN)]
+    episodes = log.events_of(EventKind.FRICTION_VIOLATION)
+    assert touchdowns and episodes
+    assert all(isinstance(e.details["t_end"], float) for e in episodes)
+    assert all(e.t <= e.details["t_end"] for e in episodes)
+    assert set(touchdowns) <= {e.details["t_end"] for e in episodes}
+
+
 def test_push_starting_between_samples_can_end_a_strict_run():
     """Lifting the stance knee unloads the stance foot at once, at the window's start."""
     up = ExternalForce("stance_knee_frame", (0.0, 1.5 * MG), t_start=0.01005, duration=0.01)

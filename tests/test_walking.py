@@ -281,6 +281,45 @@ def test_vlo_metrics_are_interpolated_at_the_crossing(runs):
         assert s.robot_energy_vlo == pytest.approx(energy, rel=1e-12)
 
 
+def _com_log(rel, modes=None, feet=None):
+    """A SimLog of CoM x positions `rel` relative to the stance feet (default (0, 0)),
+    1 ms apart, in single support unless `modes` says otherwise."""
+    from wbc.sim.sim_log import SimLog
+
+    log, z5, z2 = SimLog(), np.zeros(5), np.zeros(2)
+    for k, r in enumerate(rel):
+        foot = np.array(feet[k] if feet else (0.0, 0.0), dtype=float)
+        mode = int(modes[k]) if modes else int(Mode.SINGLE)
+        com = np.array([foot[0] + r, 1.0])
+        log.append(1e-3 * k, z5, z5, z5, mode, 0, com, [1.0, 0.0], z2, z2, 0.0, 0.0, foot)
+    return log
+
+
+def test_vlo_crossings_over_the_stance_foot_only():
+    """A VLO is the CoM passing over the same stance foot in single support, located by
+    linear interpolation; a run counts as starting at one only if it starts there."""
+    from wbc.sim.gait import vlo_crossings
+
+    rel = [-0.055 + 0.01 * k for k in range(12)]  # crosses between rows 5 and 6
+    ((i, s),) = vlo_crossings(_com_log(rel))
+    assert i == 5 and s == pytest.approx(0.5, abs=1e-12)
+    # a row exactly over the foot: one crossing, ending there
+    assert vlo_crossings(_com_log([-0.03, -0.02, -0.01, 0.0, 0.01, 0.02])) == [(2, 1.0)]
+    # in double support it is no VLO
+    double = [Mode.DOUBLE] * 4 + [Mode.SINGLE] * 8
+    assert vlo_crossings(_com_log([-0.055 + 0.01 * k for k in range(12)], modes=double)) == [
+        (5, pytest.approx(0.5))
+    ]
+    assert vlo_crossings(_com_log([-0.01, 0.01], modes=[Mode.DOUBLE, Mode.SINGLE])) == []
+    # a re-contact puts the stance foot back (the CoM jumps ahead of it): no VLO there
+    feet = [(0.4, 0.0)] * 3 + [(0.0, 0.0)] * 3
+    assert vlo_crossings(_com_log([-0.2, -0.19, -0.18, 0.22, 0.23, 0.24], feet=feet)) == []
+    # started at a VLO (to 1e-9), in single support, with a second row
+    assert vlo_crossings(_com_log([0.0, 0.01])) == [(0, 0.0)]
+    assert vlo_crossings(_com_log([0.0])) == []
+    assert vlo_crossings(_com_log([0.0, 0.01], modes=[Mode.DOUBLE, Mode.SINGLE])) == []
+
+
 def test_phase_profiles_sample_each_step_at_equal_phase():
     """Row k is y at t_start + phi step_time of step k, phi = linspace(0, 1, points)."""
     import dataclasses

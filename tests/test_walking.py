@@ -279,6 +279,10 @@ def test_vlo_metrics_are_interpolated_at_the_crossing(runs):
         assert abs(np.interp(s.t_end, log.t[i - 1 : i + 1], rel_x[i - 1 : i + 1])) < 1e-12
         energy = np.interp(s.t_end, log.t[i - 1 : i + 1], log.total_energy[i - 1 : i + 1])
         assert s.robot_energy_vlo == pytest.approx(energy, rel=1e-12)
+        # one touchdown and one take-off inside each step: double support between them
+        (td,) = [e.t for e in log.events_of(EventKind.TOUCHDOWN) if s.t_start < e.t <= s.t_end]
+        (to,) = [e.t for e in log.events_of(EventKind.TAKEOFF) if s.t_start < e.t <= s.t_end]
+        assert s.double_support_time == pytest.approx(to - td, abs=1e-15) and to > td
 
 
 def _com_log(rel, modes=None, feet=None):
@@ -318,6 +322,22 @@ def test_vlo_crossings_over_the_stance_foot_only():
     assert vlo_crossings(_com_log([0.0, 0.01])) == [(0, 0.0)]
     assert vlo_crossings(_com_log([0.0])) == []
     assert vlo_crossings(_com_log([0.0, 0.01], modes=[Mode.DOUBLE, Mode.SINGLE])) == []
+
+
+def test_step_metrics_use_the_given_template():
+    """The SLIP energy at VLO is the given template's (mass 70 kg here, 1 m above the
+    foot at 1 m/s), not the default one's."""
+    from wbc.sim.gait import step_metrics
+    from wbc.sim.slip_model import SlipParams
+
+    rel = [-0.05 + 0.01 * k for k in range(10)] + [-0.2 + 0.01 * k for k in range(25)]
+    feet = [(0.0, 0.0)] * 10 + [(0.3, 0.0)] * 25
+    ((step,),) = [step_metrics(_com_log(rel, feet=feet), SlipParams(m=70.0))]
+    assert step.step_length == pytest.approx(0.3)
+    assert step.slip_energy_vlo == pytest.approx(70.0 * (0.5 * 1.0 + 9.81 * 1.0), rel=1e-12)
+    assert step_metrics(_com_log(rel, feet=feet))[0].slip_energy_vlo == pytest.approx(
+        80.0 * (0.5 + 9.81), rel=1e-12
+    )
 
 
 def test_phase_profiles_sample_each_step_at_equal_phase():

@@ -320,6 +320,8 @@ def test_vlo_crossings_over_the_stance_foot_only():
     assert vlo_crossings(_com_log([-0.2, -0.19, -0.18, 0.22, 0.23, 0.24], feet=feet)) == []
     # started at a VLO (to 1e-9), in single support, with a second row
     assert vlo_crossings(_com_log([0.0, 0.01])) == [(0, 0.0)]
+    ((i, s),) = vlo_crossings(_com_log([-1e-12, 0.01]))  # found as a crossing: not twice
+    assert i == 0 and 0.0 < s < 1e-9
     assert vlo_crossings(_com_log([0.0])) == []
     assert vlo_crossings(_com_log([0.0, 0.01], modes=[Mode.DOUBLE, Mode.SINGLE])) == []
 

@@ -285,6 +285,18 @@ def test_free_flight_falls_at_g() -> None:
     np.testing.assert_allclose(res.a[3:], 0.0, atol=1e-9)
 
 
+def test_floating_base_damping_opposes_the_joint_rates() -> None:
+    """S tau - D v: the base gets no torque, each joint tau_j - d v_j (damping d)."""
+    model = talos()[0]
+    plant = FloatingBasePlant(model, [], damping=2.0)
+    rng = np.random.default_rng(4)
+    v, tau = rng.normal(size=model.nv), rng.normal(size=model.nv - 6)
+    u = plant.generalized_torque(v, tau)
+    np.testing.assert_array_equal(u[:6], 0.0)
+    np.testing.assert_allclose(u[6:], tau - 2.0 * v[6:], rtol=1e-15)
+    assert np.dot(u[6:] - tau, v[6:]) < 0.0  # it takes power
+
+
 def flipped_gravity() -> pin.Model:
     model = pin.Model(talos()[0])
     model.gravity = pin.Motion(-talos()[0].gravity.vector)

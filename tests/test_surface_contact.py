@@ -400,3 +400,12 @@ def test_unknown_names_list_the_close_matches() -> None:
     solver.solve(standing_stack(points), points.update(reference_configuration(points),
                                                        np.zeros(38)))  # fmt: skip
     assert isinstance(points.contacts["left_sole_link"], Contact)
+
+
+def test_generator_matrix_is_the_sum_and_the_moment_of_the_forces():
+    """G f = [sum f_i; sum p_i x f_i] for points off the sole plane too (z != 0)."""
+    rng = np.random.default_rng(8)
+    points, forces = rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    w = generator_matrix(points) @ forces.ravel()
+    np.testing.assert_allclose(w[:3], forces.sum(axis=0), atol=1e-14)
+    np.testing.assert_allclose(w[3:], np.cross(points, forces).sum(axis=0), atol=1e-14)

@@ -534,6 +534,8 @@ def test_foot_below_ground_and_riser():
     log = run(SteppingPD(), SimState(q=WALK_POSTURE, v=ZERO), 1.0, terrain=riser)
     assert log.outcome is Outcome.FOOT_BELOW_GROUND
     assert log.events[-1].details["guard"] == "terrain riser"
+    x, z = log.events[-1].details["foot"]  # the world point where the foot meets the riser
+    assert x == pytest.approx(0.1, abs=1e-6) and 0.0 < z < 0.1
 
 
 def test_an_unarmed_foot_in_front_stumbles_even_with_recontact():

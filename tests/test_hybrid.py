@@ -482,7 +482,7 @@ def test_episodes_open_at_a_touchdown_close_there():
     episodes = log.events_of(EventKind.FRICTION_VIOLATION)
     assert touchdowns and episodes
     assert all(isinstance(e.details["t_end"], float) for e in episodes)
-    assert all(e.t <= e.details["t_end"] for e in episodes)
+    assert all(e.t <= e.details["t_peak"] <= e.details["t_end"] for e in episodes)
     assert set(touchdowns) <= {e.details["t_end"] for e in episodes}
 
 
@@ -564,6 +564,7 @@ def test_diverged_on_a_non_finite_torque():
 
     log = run(controller, SimState(q=HOLD_POSTURE, v=ZERO), 0.1)
     assert log.outcome is Outcome.DIVERGED and log.events[-1].details["source"] == "controller"
+    assert np.isnan(log.events[-1].details["tau"]).all() and len(log.events[-1].details["tau"]) == 5
     assert log.t[-1] == pytest.approx(0.01)
     assert np.all(np.isfinite(log.table()))
 

@@ -569,6 +569,22 @@ def test_diverged_on_a_non_finite_torque():
     assert np.all(np.isfinite(log.table()))
 
 
+@pytest.mark.parametrize("mode", [Mode.SINGLE, Mode.DOUBLE])
+def test_diverged_in_the_fast_periods(mode):
+    """After 10 ms of holding still (the fast periods of `step`), a NaN torque ends the
+    run as the controller's, a finite but huge one as the integrator's."""
+    q = HOLD_POSTURE if mode is Mode.SINGLE else ds_state()
+    hold = BIPED.gravity_torque(q) if mode is Mode.SINGLE else static_torque(q, (0.0, 300.0))
+    state = SimState(q=q, v=ZERO, mode=mode)
+    for bad, source in ((np.full(5, np.nan), "controller"), (np.full(5, 1e40), "integrator")):
+        log = run(lambda t, s, bad=bad: bad if t >= 0.01 else hold, state, 0.1)
+        end = log.events[-1]
+        assert log.outcome is Outcome.DIVERGED and end.details["source"] == source
+        assert end.details["outcome"] == "diverged" and log.t[-1] == pytest.approx(0.01)
+        if source == "controller":
+            assert np.isnan(end.details["tau"]).all() and len(end.details["tau"]) == 5
+
+
 # ------------------------------------------------------------------------ terrain, pushes
 
 

@@ -268,6 +268,133 @@ def test_with_solver_keeps_the_changed_fields_and_takes_the_new_defaults():
     assert custom.with_solver("wqp").swing_force_kp == 1e4  # a changed field is kept
 
 
+def test_vlo_metrics_are_interpolated_at_the_crossing(runs):
+    """A step's VLO is where the CoM passes over the stance foot: the log interpolated at
+    t_end has the CoM over the foot (to round-off), and the robot's energy there."""
+    log = runs["wqp"].log
+    rel_x = log.com[:, 0] - log.stance_foot[:, 0]
+    for s in runs["wqp"].steps:
+        i = int(np.searchsorted(log.t, s.t_end))
+        assert log.t[i - 1] <= s.t_end <= log.t[i]  # inside its sample interval
+        assert abs(np.interp(s.t_end, log.t[i - 1 : i + 1], rel_x[i - 1 : i + 1])) < 1e-12
+        energy = np.interp(s.t_end, log.t[i - 1 : i + 1], log.total_energy[i - 1 : i + 1])
+        assert s.robot_energy_vlo == pytest.approx(energy, rel=1e-12)
+        # one touchdown and one take-off inside each step: double support between them
+        (td,) = [e.t for e in log.events_of(EventKind.TOUCHDOWN) if s.t_start < e.t <= s.t_end]
+        (to,) = [e.t for e in log.events_of(EventKind.TAKEOFF) if s.t_start < e.t <= s.t_end]
+        assert s.double_support_time == pytest.approx(to - td, abs=1e-15) and to > td
+
+
+def _com_log(rel, modes=None, feet=None):
+    """A SimLog of CoM x positions `rel` relative to the stance feet (default (0, 0)),
+    1 ms apart, in single support unless `modes` says otherwise."""
+    from wbc.sim.sim_log import SimLog
+
+    log, z5, z2 = SimLog(), np.zeros(5), np.zeros(2)
+    for k, r in enumerate(rel):
+        foot = np.array(feet[k] if feet else (0.0, 0.0), dtype=float)
+        mode = int(modes[k]) if modes else int(Mode.SINGLE)
+        com = np.array([foot[0] + r, 1.0])
+        log.append(1e-3 * k, z5, z5, z5, mode, 0, com, [1.0, 0.0], z2, z2, 0.0, 0.0, foot)
+    return log
+
+
+def test_vlo_crossings_over_the_stance_foot_only():
+    """A VLO is the CoM passing over the same stance foot in single support, located by
+    linear interpolation; a run counts as starting at one only if it starts there."""
+    from wbc.sim.gait import vlo_crossings
+
+    rel = [-0.055 + 0.01 * k for k in range(12)]  # crosses between rows 5 and 6
+    ((i, s),) = vlo_crossings(_com_log(rel))
+    assert i == 5 and s == pytest.approx(0.5, abs=1e-12)
+    # a row exactly over the foot: one crossing, ending there
+    assert vlo_crossings(_com_log([-0.03, -0.02, -0.01, 0.0, 0.01, 0.02])) == [(2, 1.0)]
+    # in double support it is no VLO
+    double = [Mode.DOUBLE] * 4 + [Mode.SINGLE] * 8
+    assert vlo_crossings(_com_log([-0.055 + 0.01 * k for k in range(12)], modes=double)) == [
+        (5, pytest.approx(0.5))
+    ]
+    assert vlo_crossings(_com_log([-0.01, 0.01], modes=[Mode.DOUBLE, Mode.SINGLE])) == []
+    # a re-contact puts the stance foot back (the CoM jumps ahead of it): no VLO there
+    feet = [(0.4, 0.0)] * 3 + [(0.0, 0.0)] * 3
+    assert vlo_crossings(_com_log([-0.2, -0.19, -0.18, 0.22, 0.23, 0.24], feet=feet)) == []
+    # started at a VLO (to 1e-9), in single support, with a second row
+    assert vlo_crossings(_com_log([0.0, 0.01])) == [(0, 0.0)]
+    ((i, s),) = vlo_crossings(_com_log([-1e-12, 0.01]))  # found as a crossing: not twice
+    assert i == 0 and 0.0 < s < 1e-9
+    assert vlo_crossings(_com_log([0.0])) == []
+    assert vlo_crossings(_com_log([0.0, 0.01], modes=[Mode.DOUBLE, Mode.SINGLE])) == []
+
+
+def test_step_metrics_use_the_given_template():
+    """The SLIP energy at VLO is the given template's (mass 70 kg here, 1 m above the
+    foot at 1 m/s), not the default one's."""
+    from wbc.sim.gait import step_metrics
+    from wbc.sim.slip_model import SlipParams
+
+    rel = [-0.05 + 0.01 * k for k in range(10)] + [-0.2 + 0.01 * k for k in range(25)]
+    feet = [(0.0, 0.0)] * 10 + [(0.3, 0.0)] * 25
+    ((step,),) = [step_metrics(_com_log(rel, feet=feet), SlipParams(m=70.0))]
+    assert step.step_length == pytest.approx(0.3)
+    assert step.slip_energy_vlo == pytest.approx(70.0 * (0.5 * 1.0 + 9.81 * 1.0), rel=1e-12)
+    assert step_metrics(_com_log(rel, feet=feet))[0].slip_energy_vlo == pytest.approx(
+        80.0 * (0.5 + 9.81), rel=1e-12
+    )
+
+
+def test_phase_profiles_sample_each_step_at_equal_phase():
+    """Row k is y at t_start + phi step_time of step k, phi = linspace(0, 1, points)."""
+    import dataclasses
+
+    from wbc.sim.gait import StepMetrics, phase_profiles
+
+    zero = {f.name: 0.0 for f in dataclasses.fields(StepMetrics)}
+    steps = [
+        StepMetrics(**{**zero, "index": 0, "t_start": 0.0, "t_end": 1.0, "step_time": 1.0}),
+        StepMetrics(**{**zero, "index": 1, "t_start": 1.0, "t_end": 3.0, "step_time": 2.0}),
+    ]
+    t = np.linspace(0.0, 3.0, 301)
+    y = 2.0 * t + 1.0  # linear: interpolation is exact
+    prof = phase_profiles(t, y, steps)
+    assert prof.shape == (2, 101)
+    phi = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(prof[0], 2.0 * phi + 1.0, atol=1e-12)
+    np.testing.assert_allclose(prof[1], 2.0 * (1.0 + 2.0 * phi) + 1.0, atol=1e-12)
+    assert phase_profiles(t, y, steps, points=5).shape == (2, 5)
+
+
+def test_the_friction_cone_uses_the_params_mu(gait):
+    """The walking stacks' friction cone is WalkingParams.mu, not the cone's default."""
+    from wbc.constraints import FrictionCone
+
+    c = WalkingController(WalkingParams.for_solver("wqp", mu=0.6), gait=gait)
+    cones = [k for st in c.stacks.values() for k in st.constraints if isinstance(k, FrictionCone)]
+    assert cones and all(k.mu == 0.6 for k in cones)
+
+
+def test_each_swing_starts_at_the_lifted_foot(gait):
+    """At every take-off the new swing plan starts where the lifted foot is: the swing
+    task's error xi is 0 at the first single-support state (phase 0)."""
+    from wbc.sim.interface import takeoff_state
+
+    errors = []
+
+    def at_takeoff(controller):
+        def control(t, s):
+            out = controller(t, s)
+            if out.request_takeoff:
+                s1 = takeoff_state(s)
+                e, _, _ = controller.swing.residual(controller.robot.update(s1.q, s1.v, (), t))
+                errors.append(float(np.abs(e).max()))
+            return out
+
+        return control
+
+    r = walk(WalkingParams.for_solver("wqp"), 2, gait=gait, disturbances=[at_takeoff], **QUIET)
+    assert r.outcome is Outcome.OK and len(errors) >= 2
+    assert max(errors) < 1e-9
+
+
 def test_converged_fixed_point_of_the_last_five_steps():
     """Mean and spread (max - min) of the last 5 VLO points by default. Kills in
     wbc.sim.gait: the default `last`, max + min for the spreads, and to_dict."""

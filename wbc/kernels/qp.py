@@ -357,16 +357,21 @@ def _rows_in_v(tab, nz):  # pragma: no cover - compiled into the kernels
 
 
 @fast
-def _finish(tab, nz):  # pragma: no cover - compiled into the kernels
-    """w = L^-T v, y = y0 + Z w, x = [qdd; T y + t0; lambda]."""
-    nv, na, k, ny = tab[T_NV], tab[T_NA], tab[T_K], tab[T_NY]
-    Lw = _m(tab[A_L], nz, nz)
+def _w_of_v(tab, nz):  # pragma: no cover - compiled into the kernels
+    """w = L^-T v, v the level's solution in the xv buffer."""
     xv = _v(tab[A_XV], nz)
     w = np.empty(nz)
     for c in range(nz):
         w[c] = xv[c]
     if nz > 0:
-        upper_solve(Lw, nz, w)
+        upper_solve(_m(tab[A_L], nz, nz), nz, w)
+    return w
+
+
+@fast
+def _finish(tab, nz, w):  # pragma: no cover - compiled into the kernels
+    """y = y0 + Z w, x = [qdd; T y + t0; lambda] (w = L^-T v, `_w_of_v`)."""
+    nv, na, k, ny = tab[T_NV], tab[T_NA], tab[T_K], tab[T_NY]
     Z = _m(tab[A_Z], ny, ny)
     y0 = _v(tab[A_Y0], ny)
     ys = _v(tab[A_YS], ny)
@@ -424,7 +429,7 @@ def _after_daqp(tab, slot, flag, iters):  # pragma: no cover - compiled into the
                 ws[slot * mr + rows[i]] = ACTIVE
             elif lam[i] < 0.0:
                 ws[slot * mr + rows[i]] = ACTIVE + LOWER
-    _finish(tab, nz)
+    _finish(tab, nz, _w_of_v(tab, nz))
     return (flag, iters)
 
 
@@ -566,11 +571,7 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
         xv[c] = -gv[c]
     ptol = par[P_PTOL]
     # the test in the rows' own units, on `_reduce`'s rows Cw over w = L^-T v
-    w = np.empty(nz)
-    for c in range(nz):
-        w[c] = xv[c]
-    if nz > 0:
-        upper_solve(_m(tab[A_L], nz, nz), nz, w)
+    w = _w_of_v(tab, nz)
     feasible = True
     for i in range(mk):
         ci = Cv[i]  # a row view, as in form_q
@@ -589,7 +590,7 @@ def _solve(tab, slot, warm):  # pragma: no cover - compiled into the kernels
         if wslot:
             for i in range(mr):
                 ws[slot * mr + i] = 0
-        _finish(tab, nz)
+        _finish(tab, nz, w)
         return (1, 1 if nz > 0 else 0)
     _rows_in_v(tab, nz)
     sense = _i32(tab[A_SENSE], mr)

@@ -83,6 +83,7 @@ from wbc.tasks.slip_com import SlipComTask
 from wbc.tasks.swing_foot import SwingFootTask
 from wbc.tasks.torque_distribution import TorqueDistributionTask
 from wbc.tasks.trunk import TrunkOrientationTask
+from wbc.tick import Tick
 
 _DOUBLE, _SINGLE = ("swing_foot",), ()  # the active contacts of each phase
 _NO_FOOT = (math.nan, math.nan)  # the front foot of a single-support log row
@@ -494,6 +495,7 @@ class WalkingController:
             options = {"backend": p.backend} if p.solver in ("wqp", "hqp") else {}
             self.solver = get_solver(p.solver, **options)
         self.stacks = {m: self._stack(m) for m in (Mode.SINGLE, Mode.DOUBLE)}
+        self._ticks = {m: Tick(self.solver, st) for m, st in self.stacks.items()}
         slip = p.distribution == "slip" and p.solver in ("fl", "nullspace")
         self._ds_par[kinds.WALK_SLIP] = float(slip)
         return p
@@ -624,30 +626,34 @@ class WalkingController:
         if s.mode is Mode.SINGLE:
             self._leg, feet = s.stance_leg, self.virtual_feet(s)
             state = self.robot.update(s.q, s.v, _SINGLE, t)
-            tau = self._solve(state, Mode.SINGLE).tau
+            tau = self._solve(state, Mode.SINGLE)
         self._record(t, state, feet, time.perf_counter() - t0)
         return ControlOutput(tau=tau, request_takeoff=takeoff)
 
-    def _solve(self, state, mode: Mode):
-        """The Solution of the phase's stack at `state`."""
+    def _solve(self, state, mode: Mode) -> np.ndarray:
+        """The torques of the phase's stack at `state` (its `Tick`: x in `.x`)."""
         if self._mode is Mode.DOUBLE and mode is Mode.SINGLE:  # a take-off: new swing
             self._start_swing(state)
         self._mode = mode
-        return self.solver.solve(self.stacks[mode], state)
+        tick = self._ticks[mode]
+        if tick.solver is not self.solver:  # the solver was replaced (e.g. wrapped)
+            tick = self._ticks[mode] = Tick(self.solver, self.stacks[mode])
+        return tick(state)
 
     def _solve_double(self, state) -> tuple[np.ndarray, float]:
         """(tau, the rear foot's normal force [N]) in double support.
 
         The rear (base) foot's force follows from the motion and the front foot's force
         (`State.force_map`): the QP solvers' x holds both (it satisfies the dynamics);
-        for `fl` and `nullspace` they are those of their torques (`Solution.x`), and the
+        for `fl` and `nullspace` they are those of their torques (x of `Solution`, `Tick`), and the
         "slip" distribution shifts tau within the family of eq. (27) so that the front
         foot's ground force equals the front virtual spring's (the SLIP's own GRF:
         never pulling, zero at touchdown). Both in `wbc.tasks.walking_kernels`.
         """
-        sol = self._solve(state, Mode.DOUBLE)
+        self._solve(state, Mode.DOUBLE)
         tau = np.empty(state.nv)
-        rear = self._double_support(state.buf, sol.x, self._ds_tab, self._ds_par, tau)
+        x = self._ticks[Mode.DOUBLE].x
+        rear = self._double_support(state.buf, x, self._ds_tab, self._ds_par, tau)
         return tau, rear
 
     @staticmethod

@@ -37,10 +37,10 @@ def _double_support_states(solver: str, n: int = 12):
     solve = c._solve
 
     def spy(state, mode):
-        sol = solve(state, mode)
+        tau = solve(state, mode)
         if mode is Mode.DOUBLE:
-            seen.append((state, np.array(sol.x), c._feet[3][1].copy()))
-        return sol
+            seen.append((state, np.array(c._ticks[mode].x), c._feet[3][1].copy()))
+        return tau
 
     c._solve = spy
     loop = ClosedLoop(c, HybridSimulator())

@@ -183,6 +183,17 @@ class _Layout:
         # uniform weights are one float: the solvers then skip a product
         self.row_weights = float(weights_[0]) if m and np.all(weights_ == weights_[0]) else weights_
 
+    def fill(self, state: State, R: np.ndarray) -> None:
+        """The per-tick part of `Stack.begin` into R (m, nv + EXTRA): the tasks' hooks
+        (`Task.kernel_prepare`), then the rows of the generic row kernels and of the
+        Python tasks; the built-in tasks' rows are left to the solver's kernel."""
+        for prepare in self.prepare:
+            prepare(state)
+        for group in self.groups:
+            group.kernel(state.buf, R, group.table)
+        if self.python:
+            program.fill_python(R, self.python, state, _linearize)
+
     def weighted_torque(self, state: State) -> list:
         """The torque tasks' (equation, stack weight, row weights) at `state`: the same
         list object as last time when every task returned the same equation (a torque
@@ -447,19 +458,21 @@ class Stack:
         """`compute` but for the rows of wbc's own task kernels, left to the caller: a
         solver's kernel fills them (`wbc.kernels.rows`, from `StackEquations.builtin`),
         in the same call as its law."""
+        lay = self.layout(state)
+        R = np.empty((lay.m, state.nv + program.EXTRA))
+        lay.fill(state, R)
+        return StackEquations(lay, state.v, R, lay.weighted_torque(state) if lay.torque else [])
+
+    def layout(self, state: State) -> _Layout:
+        """The layout of the tasks active at `state` (their `is_active`), cached per set
+        of active tasks; rebuilt when a task's gains or weights changed (`_EPOCH`), for
+        another robot, or when the stack changed. `begin` and `wbc.tick.Tick` start here."""
         toggling = self._toggling
         mask = tuple(t.is_active(state) for t in toggling) if toggling else ()
         lay = self._layouts.get(mask)
         if lay is None or lay.epoch != _EPOCH[0] or lay.robot is not state.robot:
             lay = self._layouts[mask] = self._layout(state, mask)
-        for prepare in lay.prepare:
-            prepare(state)
-        R = np.empty((lay.m, state.nv + program.EXTRA))
-        for group in lay.groups:
-            group.kernel(state.buf, R, group.table)
-        if lay.python:
-            program.fill_python(R, lay.python, state, _linearize)
-        return StackEquations(lay, state.v, R, lay.weighted_torque(state) if lay.torque else [])
+        return lay
 
     def _layout(self, state: State, mask: tuple[bool, ...]) -> _Layout:
         on = dict(zip(self._toggling, mask, strict=True))

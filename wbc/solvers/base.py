@@ -193,6 +193,35 @@ class Solver(ABC):
     @abstractmethod
     def _solve(self, stack: Stack, state: State) -> Solution: ...
 
+    def prepare_tick(self, stack: Stack, state: State) -> tuple[Callable, np.ndarray]:
+        """`wbc.tick.Tick`'s run for the layout of `stack` at `state` (x at a State of
+        the same layout, or None when the kernels cannot finish it), and x at `state`
+        (solved by `solve`). This default runs `solve` each tick."""
+        return self._solve_each_tick(stack), self.solve(stack, state).x
+
+    def _solve_each_tick(self, stack: Stack) -> Callable:
+        def run(s: State) -> np.ndarray:
+            return self.solve(stack, s).x
+
+        return run
+
+    def _kernel_tick(self, stack: Stack, state: State, param: str) -> tuple[Callable, np.ndarray]:
+        """`prepare_tick` of the fl and nullspace laws: their kernel (`self._kernel`,
+        over `self._tables`) with the scalar attribute `param`, on preallocated rows
+        and x."""
+        sol = self.solve(stack, state)
+        eqs, nv = sol._equations, state.nv
+        W, tau_d = torque_norm(eqs.torque, nv) if state.nk else (None, None)
+        tab = self._tables(eqs, state, W, tau_d)
+        R, x = np.empty_like(eqs.R), np.empty_like(sol.x)
+        lay, builtin, kernel = eqs._lay, eqs.builtin, self._kernel
+
+        def run(s: State) -> np.ndarray | None:
+            lay.fill(s, R)
+            return None if kernel(s.buf, R, builtin, tab, getattr(self, param), x) else x
+
+        return run, sol.x
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
 

@@ -45,6 +45,10 @@ class FeedbackLinearization(Solver):
         self._tables = KernelTables()
         self._kernel = compiled.kernel("wbc.kernels.fl:fl_tick")
 
+    def prepare_tick(self, stack: Stack, state: State) -> tuple:
+        """The kernel call of `_solve` on preallocated arrays (`wbc.tick.Tick`)."""
+        return self._kernel_tick(stack, state, "rcond")
+
     def _solve(self, stack: Stack, state: State) -> Solution:
         nv, k = state.nv, state.nk
         if state.na != nv:

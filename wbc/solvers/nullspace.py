@@ -60,6 +60,10 @@ class NullspaceProjection(Solver):
         self._tables = KernelTables()
         self._kernel = compiled.kernel("wbc.kernels.nullspace:nullspace_tick")
 
+    def prepare_tick(self, stack: Stack, state: State) -> tuple:
+        """The kernel call of `_solve` on preallocated arrays (`wbc.tick.Tick`)."""
+        return self._kernel_tick(stack, state, "damping")
+
     def _solve(self, stack: Stack, state: State) -> Solution:
         if state.na != state.nv:
             raise InvalidParameterError(

@@ -174,6 +174,28 @@ class QpSolver(Solver):
         rows = None if reduced else (p.C, p.l, p.u)
         return make_solution(self.name, stack, state, eqs, x, "solved", iterations, rows)
 
+    def prepare_tick(self, stack: Stack, state: State) -> tuple:
+        """`_solve`'s one kernel call of every level (the reduced form) on preallocated
+        rows (`wbc.tick.Tick`); None from it sends the tick to `solve` (the level by
+        level fallback). The full form (a qpsolvers backend) and per-tick generic
+        constraint rows run `solve` each tick."""
+        sol = self.solve(stack, state)
+        eqs = sol._equations
+        ws, generic = self.formulation.workspace(stack, state, self.backend)
+        if not self.backend.reduced or generic[0].shape[0]:
+            return self._solve_each_tick(stack), sol.x
+        dist, _, table = self._plan(eqs, state)
+        _, kp, kd, groups = task_rows(eqs)
+        R, w, lay, backend = np.empty_like(eqs.R), eqs.row_weights, eqs._lay, self.backend
+
+        def run(s: State) -> np.ndarray | None:
+            lay.fill(s, R)
+            ws.begin(s, *dist, generic)
+            done = ws.solve_levels(R, kp, kd, w, groups, table, backend.warm_start)
+            return None if done is None else done[0]
+
+        return run, sol.x
+
     def _level_terms(self, eqs: Any, na: int, dist: tuple) -> list[tuple]:
         """Per level: its rows r0, r1, its torque tasks' (W dense, W tau_d, kind) and
         stacked Jacobians Jt. wqp: one level, every row and the whole stack's torque

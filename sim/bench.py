@@ -158,6 +158,8 @@ def _measure(controller, q0: np.ndarray, sim_seconds: float) -> dict:
         "cpu_us_per_period": 1e6 * cpu / periods,  # this process only: robust to a busy machine
         "controller_us_per_period": 1e6 * timed.seconds / periods,
         "plant_us_per_period": 1e6 * (wall - timed.seconds) / periods,
+        # what the plant alone would run at: sim time / its share of the wall time
+        "plant_real_time_factor": float(log.t[-1] - log.t[0]) / (wall - timed.seconds),
         "impacts": len(log.events_of(EventKind.TOUCHDOWN)),
         "takeoffs": len(log.events_of(EventKind.TAKEOFF)),
         "double_support_fraction": float(np.mean(log.mode == Mode.DOUBLE)),
@@ -173,6 +175,7 @@ def simulator_benchmark(sim_seconds: float = 10.0) -> dict:
     Returns:
         ``{"control_period": [s], "hold": {...}, "stepping": {...}}``; each scenario
         gives outcome, wall_seconds, real_time_factor (sim time / wall time),
+        plant_real_time_factor (sim time / the wall time outside the controller),
         us_per_period (wall: total, controller, plant; and the process's CPU time),
         impacts, takeoffs and the double-support fraction.
     """

@@ -628,7 +628,7 @@ class WalkingController:
             state = self.robot.update(s.q, s.v, _SINGLE, t)
             tau = self._solve(state, Mode.SINGLE)
         self._record(t, state, feet, time.perf_counter() - t0)
-        return ControlOutput(tau=tau, request_takeoff=takeoff)
+        return ControlOutput(tau, takeoff)  # positional: half the cost
 
     def _solve(self, state, mode: Mode) -> np.ndarray:
         """The torques of the phase's stack at `state` (its `Tick`: x in `.x`)."""

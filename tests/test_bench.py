@@ -123,3 +123,23 @@ def test_compare_solvers_example_runs(capsys: pytest.CaptureFixture[str]) -> Non
     out = capsys.readouterr().out
     assert "single support" in out and "double support" in out and "hqp/proxqp" in out
     assert "failed" not in out
+
+
+def test_simulator_benchmark_splits_the_plant_from_its_controller() -> None:
+    """The plant's own real-time factor is the simulated time over the wall time the
+    controller did not take; the stepping scenario strikes the ground and takes off."""
+    from wbc.sim.bench import simulator_benchmark
+
+    out = simulator_benchmark(0.6)
+    assert out["control_period"] == 1e-4
+    for key in ("hold", "stepping"):
+        r = out[key]
+        assert r["outcome"] == "OK" and r["control_periods"] == 6000
+        plant_wall = r["wall_seconds"] * r["plant_us_per_period"] / r["us_per_period"]
+        assert r["plant_real_time_factor"] == pytest.approx(r["sim_seconds"] / plant_wall)
+        assert r["plant_real_time_factor"] > r["real_time_factor"] > 0
+        np.testing.assert_allclose(
+            r["us_per_period"], r["controller_us_per_period"] + r["plant_us_per_period"]
+        )
+    assert out["stepping"]["impacts"] >= 1 and out["stepping"]["takeoffs"] >= 1
+    assert out["hold"]["impacts"] == 0

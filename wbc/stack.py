@@ -468,7 +468,7 @@ class Stack:
         of active tasks; rebuilt when a task's gains or weights changed (`_EPOCH`), for
         another robot, or when the stack changed. `begin` and `wbc.tick.Tick` start here."""
         toggling = self._toggling
-        mask = tuple(t.is_active(state) for t in toggling) if toggling else ()
+        mask = tuple([t.is_active(state) for t in toggling]) if toggling else ()
         lay = self._layouts.get(mask)
         if lay is None or lay.epoch != _EPOCH[0] or lay.robot is not state.robot:
             lay = self._layouts[mask] = self._layout(state, mask)

@@ -144,6 +144,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"simulator: skipped ({sim['skipped']})")
     else:
         for key in ("hold", "stepping"):
-            if isinstance(sim.get(key), dict) and "real_time_factor" in sim[key]:
-                print(f"simulator {key}: real-time factor {sim[key]['real_time_factor']:.2f}")
+            r = sim.get(key)
+            if isinstance(r, dict) and "real_time_factor" in r:
+                print(f"simulator {key}: real-time factor {r['real_time_factor']:.2f}, the plant "
+                      f"alone {r['plant_real_time_factor']:.2f} (its PD controller "
+                      f"{r['controller_us_per_period']:.1f} us a period)")  # fmt: skip
     return 0

@@ -320,11 +320,9 @@ class LiveSession:
 
     # ------------------------------------------------------------- internals
     def _drain(self) -> None:
-        while True:
-            try:
-                command = self._commands.get_nowait()
-            except queue.Empty:
-                return
+        commands = self._commands  # only this thread takes from it: not empty, then a get
+        while not commands.empty():  # (a get_nowait raising Empty costs ~1 us a tick)
+            command = commands.get_nowait()
             try:
                 command()
             except Exception as exc:  # a failed command must not stop the loop: say why

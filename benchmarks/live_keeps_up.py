@@ -7,6 +7,7 @@ the simulated time advanced over `--seconds` of wall time is the real-time facto
 (1 = keeps up); the app's own smoothed figure and its "behind" flag are printed too.
 
     python benchmarks/live_keeps_up.py [--seconds 10] [--solvers fl wqp] [--json]
+                                       [--compute-share 0.8]
 
 Needs ``/usr/bin/chromium`` (Debian's package) and playwright (the test extra).
 Exit status 2 with a one-line message when either is missing.
@@ -33,8 +34,9 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def measure(solver: str, seconds: float, warmup: float = 3.0) -> dict:
-    """Real-time factor of the live view for `solver` with Chromium on the page."""
+def measure(solver: str, seconds: float, warmup: float = 3.0, share: float = 0.8) -> dict:
+    """Real-time factor of the live view for `solver` with Chromium on the page
+    (`share`: `LiveApp`'s compute_share)."""
     from playwright.sync_api import sync_playwright
 
     from wbc.apps.live import LiveApp, LiveSession, LiveSettings
@@ -42,7 +44,7 @@ def measure(solver: str, seconds: float, warmup: float = 3.0) -> dict:
     session = LiveSession(LiveSettings(speed=1.0, solver=solver))
     if session.error is not None:
         raise RuntimeError(session.error)
-    app = LiveApp(session, port=_free_port(), host="127.0.0.1").start()
+    app = LiveApp(session, port=_free_port(), host="127.0.0.1", compute_share=share).start()
     try:
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS, headless=True)
@@ -76,6 +78,8 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0, help="measured wall time [s]")
     parser.add_argument("--solvers", nargs="+", default=["fl", "nullspace", "wqp", "hqp"])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--compute-share", type=float, default=0.8,
+                        help="LiveApp's compute_share (default 0.8)")  # fmt: skip
     args = parser.parse_args()
     if not CHROMIUM.exists():
         print(f"live_keeps_up: {CHROMIUM} not found (Debian's chromium package)", file=sys.stderr)
@@ -88,10 +92,11 @@ def main() -> int:
         return 2
     rows = []
     for solver in args.solvers:
-        rows.append(measure(solver, args.seconds))
+        rows.append(measure(solver, args.seconds, share=args.compute_share))
         print(f"[live] {solver}: real-time factor {rows[-1]['rtf']:.2f}", file=sys.stderr)
     if args.json:
-        print(json.dumps({"cores": os.cpu_count(), "seconds": args.seconds, "runs": rows}))
+        print(json.dumps({"cores": os.cpu_count(), "seconds": args.seconds,
+                          "compute_share": args.compute_share, "runs": rows}))  # fmt: skip
     else:
         print(f"live view at speed 1 with Chromium rendering ({os.cpu_count()} cores, "
               f"{args.seconds:g} s each)")  # fmt: skip

@@ -119,6 +119,9 @@ def test_settings_reject_bad_values_with_the_controllers_own_messages():
         session.push(duration=0.0)
     with pytest.raises(InvalidParameterError, match="port"):
         LiveApp(session, port=-1)
+    for share in (0.0, 1.0, float("nan")):
+        with pytest.raises(InvalidParameterError, match="compute_share"):
+            LiveApp(session, port=free_port(), compute_share=share)
 
 
 def test_settings_defaults_are_the_walking_controllers():

@@ -1,9 +1,10 @@
 """The live view's server (`LiveApp`): the viser server and the thread running the loop.
 
 Per display frame (`display_rate`, 30 Hz by default) the loop thread advances the
-session by speed x elapsed wall time, within a compute budget of 80 % of the frame
-(the rest is for drawing and viser's own thread), then moves the scene and refreshes
-the panel. It is the session's stepping thread: GUI callbacks only queue commands.
+session by speed x elapsed wall time, within a compute budget of `compute_share` of
+the frame (the rest is for drawing, ~2 ms, and viser's own thread), then moves the
+scene and refreshes the panel. It is the session's stepping thread: GUI callbacks only
+queue commands.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ class LiveApp:
         host: interface to serve on (127.0.0.1: this machine only).
         port: TCP port (viser moves to the next free one if it is taken; see `url`).
         display_rate: scene updates per second [Hz].
+        compute_share: the share of a frame the simulation may take, in (0, 1).
         history: time window of the plots [s] (simulated time).
     """
 
@@ -43,10 +45,12 @@ class LiveApp:
         host: str = "127.0.0.1",
         port: int = 8080,
         display_rate: float = 30.0,
+        compute_share: float = 0.8,
         history: float = 10.0,
     ) -> None:
         self.session = session if session is not None else LiveSession()
         self.display_rate = checks.positive("display_rate", display_rate, "[Hz]")
+        self.compute_share = checks.in_range("compute_share", compute_share, 0.0, 1.0)
         checks.positive("history", history, "[s]")
         if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
             raise InvalidParameterError(f"port must be an int in [0, 65535], got {port!r}")
@@ -118,12 +122,12 @@ class LiveApp:
         self.frames += 1
 
     def _loop(self) -> None:
-        period = 1.0 / self.display_rate
+        period, share = 1.0 / self.display_rate, self.compute_share
         last = time.perf_counter()
         while not self._stop.is_set():
             start = time.perf_counter()
             try:  # leave ~20 % of the frame to drawing and to viser's own thread
-                self.frame(min(start - last, 2.0 * period), deadline=start + 0.8 * period)
+                self.frame(min(start - last, 2.0 * period), deadline=start + share * period)
             except Exception as exc:  # a bug in the view: keep the page alive, say so
                 notice = f"view error: {type(exc).__name__}: {exc}"
                 if notice != self.session.notice:  # one traceback per error, not per frame

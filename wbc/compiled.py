@@ -40,6 +40,7 @@ KERNEL_MODULES = (
     "wbc.tasks.kernels",
     "wbc.tasks.paper_kernels",
     "wbc.tasks.walking_kernels",
+    "wbc.sim.chain_kernels",
     "wbc.sim.plant_kernels",
 )
 _loaded = False

@@ -22,7 +22,7 @@ from typing import ClassVar, TypeVar
 import numpy as np
 from scipy.linalg import lapack
 
-from wbc import checks
+from wbc import checks, compiled
 from wbc.constraints import Constraint, Rows, stack_rows, violation
 from wbc.contacts import Wrench, wrenches
 from wbc.exceptions import ConstraintIgnoredWarning, NoSolutionFound, SingularStackError
@@ -205,25 +205,36 @@ class Solver(ABC):
 
         return run
 
-    def _kernel_tick(self, stack: Stack, state: State, param: str) -> tuple[Callable, np.ndarray]:
-        """`prepare_tick` of the fl and nullspace laws: their kernel (`self._kernel`,
-        over `self._tables`) with the scalar attribute `param`, on preallocated rows
-        and x."""
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+class KernelLaw(Solver):
+    """A solver whose law is one kernel call over the State and the task rows (`fl`,
+    `nullspace`): ``kernel(buf, R, builtin rows, table, param, x) -> status``, the
+    table from `KernelTables`, `param` the scalar attribute named by `PARAM`."""
+
+    KERNEL: ClassVar[str] = ""  #: "module:function" of the kernel
+    PARAM: ClassVar[str] = ""  #: the solver attribute passed as the kernel's scalar
+
+    def __init__(self) -> None:
+        self._tables = KernelTables()
+        self._kernel = compiled.kernel(self.KERNEL)
+
+    def prepare_tick(self, stack: Stack, state: State) -> tuple[Callable, np.ndarray]:
+        """The kernel call of `_solve` on preallocated rows and x (`wbc.tick.Tick`)."""
         sol = self.solve(stack, state)
         eqs, nv = sol._equations, state.nv
         W, tau_d = torque_norm(eqs.torque, nv) if state.nk else (None, None)
         tab = self._tables(eqs, state, W, tau_d)
         R, x = np.empty_like(eqs.R), np.empty_like(sol.x)
-        lay, builtin, kernel = eqs._lay, eqs.builtin, self._kernel
+        lay, builtin, kernel, param = eqs._lay, eqs.builtin, self._kernel, self.PARAM
 
         def run(s: State) -> np.ndarray | None:
             lay.fill(s, R)
             return None if kernel(s.buf, R, builtin, tab, getattr(self, param), x) else x
 
         return run, sol.x
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}()"
 
 
 _NO_ARRAY = checks.readonly(np.zeros(1))

@@ -16,13 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbc import compiled
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.model import State
 from wbc.solvers.base import (
-    KernelTables,
+    KernelLaw,
     Solution,
-    Solver,
     make_solution,
     register_solver,
     torque_norm,
@@ -32,7 +30,7 @@ from wbc.stack import Stack, StackEquations
 
 
 @register_solver("fl")
-class FeedbackLinearization(Solver):
+class FeedbackLinearization(KernelLaw):
     """Eq. (20) on a square stack (module docstring).
 
     Args:
@@ -40,14 +38,11 @@ class FeedbackLinearization(Solver):
             zero (the stack is then singular).
     """
 
+    KERNEL, PARAM = "wbc.kernels.fl:fl_tick", "rcond"
+
     def __init__(self, rcond: float = 1e-10) -> None:
         self.rcond = float(rcond)
-        self._tables = KernelTables()
-        self._kernel = compiled.kernel("wbc.kernels.fl:fl_tick")
-
-    def prepare_tick(self, stack: Stack, state: State) -> tuple:
-        """The kernel call of `_solve` on preallocated arrays (`wbc.tick.Tick`)."""
-        return self._kernel_tick(stack, state, "rcond")
+        super().__init__()
 
     def _solve(self, stack: Stack, state: State) -> Solution:
         nv, k = state.nv, state.nk

@@ -28,14 +28,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from wbc import compiled
 from wbc.exceptions import InvalidParameterError, SingularStackError
 from wbc.model import State
 from wbc.reduced import contact_dynamics
 from wbc.solvers.base import (
-    KernelTables,
+    KernelLaw,
     Solution,
-    Solver,
     make_solution,
     register_solver,
     torque_norm,
@@ -45,7 +43,7 @@ from wbc.stack import Stack
 
 
 @register_solver("nullspace")
-class NullspaceProjection(Solver):
+class NullspaceProjection(KernelLaw):
     """The multi-priority Jacobian-transpose law (module docstring).
 
     Args:
@@ -53,16 +51,13 @@ class NullspaceProjection(Solver):
             (0 = exact; > 0 keeps the projectors bounded near singular configurations).
     """
 
+    KERNEL, PARAM = "wbc.kernels.nullspace:nullspace_tick", "damping"
+
     def __init__(self, damping: float = 0.0) -> None:
         if not damping >= 0.0:
             raise InvalidParameterError(f"damping must be >= 0, got {damping!r}")
         self.damping = float(damping)
-        self._tables = KernelTables()
-        self._kernel = compiled.kernel("wbc.kernels.nullspace:nullspace_tick")
-
-    def prepare_tick(self, stack: Stack, state: State) -> tuple:
-        """The kernel call of `_solve` on preallocated arrays (`wbc.tick.Tick`)."""
-        return self._kernel_tick(stack, state, "damping")
+        super().__init__()
 
     def _solve(self, stack: Stack, state: State) -> Solution:
         if state.na != state.nv:

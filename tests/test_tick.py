@@ -95,6 +95,44 @@ def test_tick_follows_gains_tasks_and_contacts(scenario, name):
             check(double, "double", 4)
 
 
+@pytest.mark.parametrize("name", ["wqp", "hqp"])
+def test_a_qp_tick_the_kernel_hands_to_the_fallback_is_solves(scenario, name, monkeypatch):
+    """When the one-call kernel of every level gives up in the tick (None: a level for
+    DAQP from Python or the fallback backend), the tick is `solve`'s, level by level."""
+    from wbc.solvers.qp_formulation import Workspace
+
+    in_tick, gave_up = [False], []
+    real = Workspace.solve_levels
+
+    def gives_up_in_the_tick(self, *args):
+        done = real(self, *args)  # the rows are filled either way
+        if in_tick[0]:
+            gave_up.append(done is not None)
+            return None
+        return done
+
+    monkeypatch.setattr(Workspace, "solve_levels", gives_up_in_the_tick)
+    stack, robot, states = scenario.stacks["double"], scenario.robot, scenario.states["double"]
+    oracle, tick = get_solver(name), Tick(get_solver(name), stack)
+    for i, (q, v, contacts) in enumerate(states):
+        scenario.set_targets("double", i)
+        state = robot.update(q, v, contacts)
+        expected = oracle.solve(stack, state).tau
+        np.testing.assert_array_equal(tick(state), expected)
+        if i == 0:  # laid out: from now on the prepared call gives up
+            run = tick._run
+
+            def flagged(s, run=run):
+                in_tick[0] = True
+                try:
+                    return run(s)
+                finally:
+                    in_tick[0] = False
+
+            tick._run = flagged
+    assert len(gave_up) == len(states) - 1 and all(gave_up)
+
+
 def test_a_tick_the_kernel_cannot_finish_raises_solves_error(scenario):
     """After a good tick, a state whose torques overflow: the kernel's status sends the
     tick to `solve`, which raises its typed error; a singular stack is refused at once."""

@@ -176,12 +176,16 @@ class ViolationEpisodes:
         """Whether an episode is open."""
         return bool(self.open)
 
-    def sample(self, t: float, feet: Iterable[tuple[str, np.ndarray]], mu: float) -> None:
-        """Track the forces (x, z) [N] of the feet in contact at time t [s]."""
+    def sample(
+        self, t: float, feet: Iterable[tuple[str, np.ndarray]], mu: float, tol: float = 0.0
+    ) -> None:
+        """Track the forces (x, z) [N] of the feet in contact at time t [s]; a force
+        violates only by more than `tol` [N] (`SimConfig.force_tolerance`)."""
         for foot, f in feet:
             fx, fz = f.tolist()
-            # > 0: violated [N]; a pulling contact counts as unilateral only
-            pull, slip = -fz, (abs(fx) - mu * fz if fz > 0.0 else 0.0)
+            # > 0: violated, by that much past the tolerance [N]; a pulling contact
+            # counts as unilateral only
+            pull, slip = -fz - tol, (abs(fx) - mu * fz - tol if fz > 0.0 else 0.0)
             if pull > 0.0 or slip > 0.0 or self.open:
                 self._track(EventKind.UNILATERAL_VIOLATION, foot, pull, t)
                 self._track(EventKind.FRICTION_VIOLATION, foot, slip, t)

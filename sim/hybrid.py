@@ -55,9 +55,11 @@ reduced dynamics exactly.
 Contact forces, at every control sample (`wbc.sim.contacts`): the front foot's
 lambda from the closed-chain dynamics, and the stance (base) foot's reaction from the
 momentum balance, f_stance = m a_G - m g0 - lambda - sum(f_ext). Pulling (f_z < 0) or
-leaving the friction cone (|f_x| > mu f_z) is recorded as an episode event (start,
-end, peak); it ends the run only with `strict_unilateral` / `strict_friction`, since
-the paper's model holds the feet bilaterally.
+leaving the friction cone (|f_x| > mu f_z), by more than `force_tolerance` (1e-9 N: a
+QP controller's force on the cone's edge lands there to round-off), is recorded as an
+episode event (start, end, peak past the tolerance); it ends the run only with
+`strict_unilateral` / `strict_friction`, since the paper's model holds the feet
+bilaterally.
 
 Cost. Each period is a few pinocchio calls (per RK4 stage ABA, or computeAllTerms and
 the foot's Jacobian; the CoM at the sample, the guards' kinematics) with the algebra
@@ -351,7 +353,7 @@ class HybridSimulator:
         self._ws.set_config(c)
         self._ws.set_terrain(self.terrain.edges, self.terrain.heights)
         self._strict = c.strict_unilateral or c.strict_friction
-        self._mu = c.mu
+        self._mu, self._force_tol = c.mu, c.force_tolerance
         self._set_x(np.concatenate([q, v]))
         stance.setflags(write=False)
         self._set_stance(stance)
@@ -458,7 +460,7 @@ class HybridSimulator:
             self._guards_k(tab, self._at_sample)
             self._g_valid = True
         if status & _VIOLATED or self._episodes.open:
-            self._episodes.sample(t, self._feet(), self._mu)
+            self._episodes.sample(t, self._feet(), self._mu, self._force_tol)
         # the RK4 step (`_rk4`), from the prepared first stage
         pin.aba(model, data, qs, vs, tau, _WORLD)
         stage(tab)
@@ -688,11 +690,12 @@ class HybridSimulator:
         self._g_valid = True
         if self._strict:
             c = self.config
+            tol = c.force_tolerance
             for foot, f in self._feet():
-                if c.strict_unilateral and f[1] < 0.0:
+                if c.strict_unilateral and f[1] < -tol:
                     self._end(Outcome.UNILATERAL_VIOLATION, foot=foot, force=f.tolist())
                     return
-                if c.strict_friction and f[1] > 0.0 and abs(f[0]) > c.mu * f[1]:
+                if c.strict_friction and f[1] > 0.0 and abs(f[0]) > c.mu * f[1] + tol:
                     self._end(Outcome.FRICTION_VIOLATION, foot=foot, force=f.tolist())
                     return
 
@@ -824,7 +827,7 @@ class HybridSimulator:
         """Track violations at the sample (after `_contact_forces`, which filled its row)."""
         self._row_address = 0
         if self._fstatus & _VIOLATED or self._episodes.open:
-            self._episodes.sample(self._t, self._feet(), self._mu)
+            self._episodes.sample(self._t, self._feet(), self._mu, self._force_tol)
 
     # ------------------------------------------------------------------ flow and guards
     def _rk4(self, h: float) -> bool:

@@ -194,6 +194,11 @@ class SimConfig:
         mu: friction coefficient of the cone |f_x| <= mu f_z.
         strict_unilateral: end the run when a normal force pulls (f_z < 0).
         strict_friction: end the run when a force leaves the friction cone.
+        force_tolerance: a contact force violates the unilateral constraint or the
+            cone only by more than this [N] (f_z < -tol, |f_x| > mu f_z + tol), for the
+            strict ends and the violation episodes: a QP solver puts the force it
+            limits on the cone's edge, and the plant's own solve of it lands there to
+            round-off (~1e-13 N past it), which is not a slip.
         force_takeoff: take off when the stance (rear) normal force in double support
             falls through 0, instead of letting it pull.
         clearance: height the swing foot must clear before touchdown is armed.
@@ -227,6 +232,7 @@ class SimConfig:
     mu: float = 1.0
     strict_unilateral: bool = False
     strict_friction: bool = False
+    force_tolerance: float = 1e-9
     force_takeoff: bool = True
     clearance: float = 0.01
     fall_height: float = 0.4
@@ -248,6 +254,7 @@ class SimConfig:
         if self.double_support not in DS_METHODS:
             raise UnknownNameError("double-support method", self.double_support, DS_METHODS)
         checks.nonnegative("mu", self.mu)
+        checks.nonnegative("force_tolerance", self.force_tolerance, "[N]")
         checks.nonnegative("clearance", self.clearance, "[m]")
         checks.finite("fall_height", self.fall_height)
         checks.positive("ground_tolerance", self.ground_tolerance, "[m]")

@@ -136,7 +136,8 @@ FOOT_P = 219  # the swing foot's placement in its joint (x, y, z) [m] (`_frame_d
 BODY, NB = 222, 11
 COM_S = BODY + NQ * NB  # `_com_position`'s subtree masses and sums (NQ + 1, 3 (NQ + 1))
 SCRATCH = COM_S + 4 * (NQ + 1)  # the solves' scratch, N_SCRATCH (then 7 more:
-NW = SCRATCH + N_SCRATCH + 7  # drift, residual)
+FORCE_TOL = SCRATCH + N_SCRATCH + 7  # drift, residual), `SimConfig.force_tolerance` [N]
+NW = FORCE_TOL + 1
 assert F == X + 2 * NQ  # a state snapshot copies x and the forces at once
 
 # address table entries
@@ -380,10 +381,10 @@ def _guard_values(t, w, s, fo, out, com):  # pragma: no cover - compiled
         for foot_i in range(nfeet):
             fx, fz = w[fo + 2 * foot_i], w[fo + 2 * foot_i + 1]
             rear_takes_off = force_takeoff and double and foot_i == 0
-            if strict_uni and not rear_takes_off:
-                out[G_UNI_STANCE + foot_i] = fz
+            if strict_uni and not rear_takes_off:  # beyond the tolerance: a violation
+                out[G_UNI_STANCE + foot_i] = fz + w[FORCE_TOL]
             if strict_fric and fz > 0.0:  # pulling is the unilateral guard's
-                out[G_FRIC_STANCE + foot_i] = w[MU] * fz - abs(fx)
+                out[G_FRIC_STANCE + foot_i] = w[MU] * fz - abs(fx) + w[FORCE_TOL]
 
 
 @numba.njit(inline="always")
@@ -436,10 +437,10 @@ def _status(w, o, finite):  # pragma: no cover - compiled
     status = FINITE if finite else 0
     if w[o + 1] < 0.0:
         status |= STANCE_PULLS
-    mu = w[MU]
+    mu, tol = w[MU], w[FORCE_TOL]
     for foot in range(2 if w[DOUBLE] != 0.0 else 1):
         f_x, f_z = w[o + 2 * foot], w[o + 2 * foot + 1]
-        if -f_z > 0.0 or (f_z > 0.0 and abs(f_x) - mu * f_z > 0.0):
+        if -f_z > tol or (f_z > 0.0 and abs(f_x) - mu * f_z > tol):
             status |= VIOLATED
     return status
 
@@ -755,6 +756,7 @@ class Workspace:
         w[TERMINAL], w[FORCE_TAKEOFF] = config.terminal_guards, config.force_takeoff
         w[STRICT_UNI], w[STRICT_FRIC] = config.strict_unilateral, config.strict_friction
         w[KKT] = config.double_support == "kkt"
+        w[FORCE_TOL] = config.force_tolerance
 
     def guard_values(self) -> list[float]:
         """The guard values last computed (GN), as floats."""

@@ -231,6 +231,8 @@ def test_clik_biped_of_the_wrong_type():
     [
         (lambda: SimConfig(control_period=-1.0), InvalidParameterError, "control_period must be"),
         (lambda: SimConfig(double_support="x"), UnknownNameError, "available: gamma, kkt"),
+        (lambda: SimConfig(force_tolerance=-1e-9), InvalidParameterError, "force_tolerance"),
+        (lambda: SimConfig(force_tolerance=NAN), InvalidParameterError, "force_tolerance"),
         (lambda: ExternalForce("hip", (NAN, 0.0), 0.0, 0.1), InvalidParameterError, "finite"),
         (lambda: ExternalForce("hip", (1.0, 0.0, 0.0), 0.0, 0.1), ShapeError, r"shape \(2\)"),
         (lambda: ExternalForce("hip", (1.0, 0.0), 0.0, 0.0), InvalidParameterError, "> 0"),

@@ -449,6 +449,24 @@ def test_a_small_pull_opens_a_violation_episode():
     ]
 
 
+def test_a_force_within_the_tolerance_of_the_cone_is_no_violation():
+    """Round-off past the cone's edge or through zero (where a QP solver puts the force
+    it limits) opens no episode; past the tolerance it does, its peak the excess beyond."""
+    events = []
+    episodes = ViolationEpisodes(lambda kind, **details: events.append((kind, details)))
+    tol = SimConfig().force_tolerance
+    assert tol == 1e-9
+    episodes.sample(0.0, [("front", np.array([-1.0 - 0.5 * tol, 1.0]))], 1.0, tol)
+    episodes.sample(0.0, [("front", np.array([0.0, -0.5 * tol]))], 1.0, tol)
+    assert not episodes and not events
+    episodes.sample(0.1, [("front", np.array([1.0 + 3.0 * tol, 1.0]))], 1.0, tol)
+    assert episodes
+    episodes.close_all(0.2)
+    ((kind, details),) = events
+    assert kind is EventKind.FRICTION_VIOLATION
+    assert details["peak"] == pytest.approx(2.0 * tol, rel=1e-6)
+
+
 def test_violations_are_recorded_or_strict():
     q = ds_state()
     state = SimState(q=q, v=ZERO, mode=Mode.DOUBLE)

@@ -103,6 +103,26 @@ def test_the_equality_check_can_fail():
         _assert_same_details("details", moved, ref[2])
 
 
+@pytest.mark.parametrize("tol", [0.0, 1e-9, 1e-3])
+def test_the_strict_guard_fires_past_the_force_tolerance(tol):
+    """The recorded strict run (its rear normal force falling through zero) ends where
+    the force reaches -force_tolerance: the last state's f_z is -tol plus the guard's
+    located residual."""
+    from wbc.sim.loop import ClosedLoop
+
+    biped = B.Biped()
+    s0 = rec._double_support_state(biped, 0.1, -2.0)
+    tau = biped.gravity_torque(s0.q) - biped.swing_foot_jacobian(s0.q).T @ [
+        0.0, biped.mass * biped.g - 3.0,
+    ]  # fmt: skip
+    cfg = SimConfig(force_takeoff=False, strict_unilateral=True, force_tolerance=tol)
+    log = ClosedLoop(lambda t, s: tau, HybridSimulator(config=cfg)).run(s0, 0.05)
+    end = log.events[-1]
+    assert end.details["outcome"] == "unilateral_violation"
+    assert abs(end.details["residual"]) < 1e-9
+    assert log.stance_force[-1, 1] == pytest.approx(-tol + end.details["residual"], abs=1e-13)
+
+
 # ------------------------------------------------------------------------ kernels
 
 BIPED = B.Biped()
@@ -385,6 +405,7 @@ def test_guard_values_equal_their_definitions():
     """Single support on a terrain step, then double support (`HybridSimulator` docs)."""
     terrain = Terrain(edges=(-0.2, 0.1), heights=(0.05, 0.0, -0.03))
     cfg = SimConfig(strict_unilateral=True, strict_friction=True, mu=0.7)
+    tol = cfg.force_tolerance
     for mode in (Mode.SINGLE, Mode.DOUBLE):
         sim = workspace_sim(mode, cfg, terrain)
         q, v = sim._q.copy(), sim._v.copy()
@@ -406,9 +427,9 @@ def test_guard_values_equal_their_definitions():
             assert g[4] == 1.0 - BIPED.fast.front_leg_reach(q, fx, fz)[0]
             assert g[5] == fs[1]  # take-off: the rear normal force
             assert g[6] == 1.0  # the rear foot takes off instead
-            assert g[7] == ff[1]
-            assert g[9] == (cfg.mu * ff[1] - abs(ff[0]) if ff[1] > 0 else 1.0)
-        assert g[8] == (cfg.mu * fs[1] - abs(fs[0]) if fs[1] > 0 else 1.0)
+            assert g[7] == ff[1] + tol  # strict: past the force tolerance
+            assert g[9] == (cfg.mu * ff[1] - abs(ff[0]) + tol if ff[1] > 0 else 1.0)
+        assert g[8] == (cfg.mu * fs[1] - abs(fs[0]) + tol if fs[1] > 0 else 1.0)
         _, f_stance, _ = contact_forces(BIPED, q, v, sim._tau, mode, "kkt", [], np.zeros(2))
         np.testing.assert_allclose(fs, f_stance, rtol=1e-10, atol=1e-8)
 

@@ -13,7 +13,7 @@ import pytest
 from wbc import cli
 from wbc.apps.walk import walk
 from wbc.exceptions import InvalidParameterError, UnknownNameError
-from wbc.sim.hybrid import EventKind, Mode, Outcome
+from wbc.sim.hybrid import EventKind, Mode, Outcome, SimConfig
 from wbc.sim.slip_poincare import gait_metrics
 from wbc.tasks.walking import (
     SOLVER_DEFAULTS,
@@ -137,6 +137,21 @@ def test_qp_solvers_keep_contacts_unilateral_and_in_the_cone(runs):
         assert rep["min_normal_force"]["stance"] >= -1e-6
         assert rep["min_normal_force"]["front"] >= -1e-6
         assert rep["max_friction_ratio"] <= 1.0 + 1e-6
+
+
+def test_a_strict_plant_takes_the_qp_walks_force_on_the_cones_edge(gait):
+    """wqp limits the front foot's force to the cone (mu = 1, as the plant's), and the
+    plant finds it there to round-off: with `force_tolerance` a strict plant walks on;
+    without it, it ends the run on that round-off (< 1e-11 N past the edge)."""
+    strict = SimConfig(strict_friction=True)
+    r = walk(WalkingParams.for_solver("wqp"), 2, gait=gait, config=strict, **QUIET)
+    assert r.outcome is Outcome.OK and r.steps_completed >= 2
+    assert not r.log.events_of(EventKind.FRICTION_VIOLATION)
+    r = walk(WalkingParams.for_solver("wqp"), 2, gait=gait, max_time=0.5,
+             config=replace(strict, force_tolerance=0.0), **QUIET)  # fmt: skip
+    assert r.outcome is Outcome.FRICTION_VIOLATION
+    fx, fz = r.log.events_of(EventKind.END)[0].details["force"]
+    assert 0.0 < abs(fx) - fz < 1e-11
 
 
 def test_for_solver_adds_only_the_listed_defaults():

@@ -159,6 +159,33 @@ def test_a_tick_the_kernel_cannot_finish_raises_solves_error(scenario):
             short(robot.update(q, v, contacts))
 
 
+@pytest.mark.parametrize("surfaces", [False, True])
+@pytest.mark.parametrize("name", ["wqp", "hqp"])
+def test_tick_on_a_floating_base_humanoid_equals_solve(name, surfaces):
+    """pinocchio's sample humanoid, under-actuated (S = [0; I]), standing on two point
+    contacts or on two soles of four corners each: the Tick's torques are solve's."""
+    import pinocchio as pin
+    from test_floating_base import FEET, HAND
+    from test_floating_base import stack as humanoid_stack
+
+    from wbc.contacts import SurfaceContact
+    from wbc.model import Contact, RobotModel
+
+    model = pin.buildSampleModelHumanoid()
+    na = model.nv - 6
+    feet = [SurfaceContact(f, 0.2, 0.1) if surfaces else Contact(f, mu=0.8) for f in FEET]
+    robot = RobotModel(model, frames=(*FEET, HAND), contacts=feet,
+                       actuation=np.vstack((np.zeros((6, na)), np.eye(na))))  # fmt: skip
+    rng = np.random.default_rng(5)
+    q0 = pin.neutral(model)
+    q0[7:] += rng.uniform(-0.2, 0.2, na)
+    stack = humanoid_stack(robot.update(q0, np.zeros(model.nv)))
+    oracle, tick = get_solver(name), Tick(get_solver(name), stack)
+    for _ in range(6):
+        state = robot.update(q0, rng.uniform(-0.3, 0.3, model.nv))
+        np.testing.assert_array_equal(tick(state), oracle.solve(stack, state).tau)
+
+
 def test_bad_arguments_are_refused(scenario):
     with pytest.raises(InvalidParameterError, match="solver"):
         Tick("fl", scenario.stacks["single"])

@@ -60,7 +60,7 @@ class Tick:
         if not isinstance(stack, Stack):
             raise InvalidParameterError(f"stack must be a Stack, got {stack!r}")
         self.solver, self.stack = solver, stack
-        self._key: tuple = (None, None, None)
+        self._key: tuple = (None, None, None, None)  # layout, torque tasks, contacts, tau
         self._run: TickRun | None = None
         self.state: State | None = None
         self.x: np.ndarray | None = None
@@ -80,9 +80,9 @@ class Tick:
             if isinstance(self.solver, Solver):
                 self._run, x = self.solver.prepare_tick(self.stack, state)
             else:
-                self._run, x = Solver._solve_each_tick(self.solver, self.stack), None
+                self._run = Solver._solve_each_tick(self.solver, self.stack)
                 x = self._run(state)
-            self._key = (lay, torque, state.contact_set)
+            nv = state.nv
+            self._key = (lay, torque, state.contact_set, slice(nv, nv + state.na))
         self.state, self.x = state, x
-        nv = state.nv
-        return x[nv : nv + state.na].copy()
+        return x[self._key[3]].copy()

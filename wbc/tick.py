@@ -26,9 +26,9 @@ from collections.abc import Callable
 import numpy as np
 
 from wbc.exceptions import InvalidParameterError
-from wbc.model import State
 from wbc.solvers.base import Solver
 from wbc.stack import Stack
+from wbc.state import State
 
 __all__ = ["Tick", "TickRun"]
 

@@ -11,6 +11,7 @@ import numpy as np
 from wbc.exceptions import InvalidParameterError
 from wbc.sim.biped_model import NQ
 from wbc.sim.hybrid_types import Event, EventKind, Outcome
+from wbc.sim.row_store import RowStore
 
 __all__ = ["ROW_WIDTH", "SimLog"]
 
@@ -37,7 +38,6 @@ for _name, _width in _COLUMNS:
 _NCOL = _col
 #: float64 entries per row (the columns' widths in order; a kernel fills rows in place)
 ROW_WIDTH = _NCOL
-_ROW_BYTES = 8 * _NCOL
 _INT_COLUMNS = ("mode", "step")
 _C_Q, _C_V, _C_TAU, _C_MODE, _C_STEP = (_SLICES[k] for k in ("q", "v", "tau", "mode", "step"))
 _C_COM, _C_COM_VEL, _C_F_STANCE, _C_F_FRONT = (
@@ -69,13 +69,7 @@ class SimLog:
     WIDTHS = tuple(width for _, width in _COLUMNS)
 
     def __init__(self, chunk: int = 8192, max_rows: int | None = None):
-        self._chunk = chunk
-        self._max_rows = max_rows
-        self._full: list[np.ndarray] = []
-        self._buf = np.empty((chunk, _NCOL))
-        self._addr = _address(self._buf)
-        self._n = 0
-        self._cache: np.ndarray | None = None
+        self._rows = RowStore(_NCOL, chunk, max_rows)
         self.events: list[Event] = []
         self.outcome: Outcome | None = None
         self.meta: dict[str, Any] = {}
@@ -124,51 +118,23 @@ class SimLog:
     @property
     def capacity(self) -> int:
         """Rows of memory held (kept, dropped-but-allocated and free), >= len(self)."""
-        return (len(self._full) + 1) * self._chunk
-
-    def _new_chunk(self) -> None:
-        """The current chunk is full: keep it, continue in a new (or recycled) one."""
-        self._full.append(self._buf)
-        m = self._max_rows
-        if m is not None and (len(self._full) - 1) * self._chunk >= m:
-            self._buf = self._full.pop(0)  # only rows older than the last m: reuse it
-        else:
-            self._buf = np.empty((self._chunk, _NCOL))
-        self._addr = _address(self._buf)
-        self._n = 0
+        return self._rows.capacity
 
     def _row(self) -> np.ndarray:
         """A view of the next row, to fill in place."""
-        if self._n == self._chunk:
-            self._new_chunk()
-        row = self._buf[self._n]
-        self._n += 1
-        self._cache = None
-        return row
+        return self._rows.row()
 
     def row_address(self) -> int:
         """The address of the next row (`ROW_WIDTH` float64 in `COLUMNS` order), reserved
         as by `append`, for a compiled kernel to fill in place before the log is read."""
-        n = self._n
-        if n == self._chunk:
-            self._new_chunk()
-            n = 0
-        self._n = n + 1
-        self._cache = None
-        return self._addr + _ROW_BYTES * n
+        return self._rows.row_address()
 
     def __len__(self) -> int:
-        n = len(self._full) * self._chunk + self._n
-        return n if self._max_rows is None else min(n, self._max_rows)
+        return len(self._rows)
 
     def table(self) -> np.ndarray:
         """All (kept) rows as one (n, columns) array."""
-        if self._cache is None:
-            table = np.concatenate([*self._full, self._buf[: self._n]])
-            if self._max_rows is not None and len(table) > self._max_rows:
-                table = table[-self._max_rows :]
-            self._cache = table
-        return self._cache
+        return self._rows.table()
 
     def __getattr__(self, name: str) -> np.ndarray:
         if name.startswith("_") or name not in _SLICES:
@@ -210,9 +176,8 @@ class SimLog:
             if tuple(str(c) for c in f["columns"]) != cls.COLUMNS:
                 raise InvalidParameterError(f"{path}: columns {f['columns']} are not a SimLog's")
             table = f["table"]
-            log = cls(chunk=max(1, len(table)))
-            log._buf, log._n = table.copy(), len(table)
-            log._addr = _address(log._buf)
+            log = cls()
+            log._rows = RowStore.of(table)
             log.events = [
                 Event(EventKind(e["kind"]), e["t"], e["details"])
                 for e in json.loads(str(f["events"]))
@@ -221,8 +186,3 @@ class SimLog:
             log.outcome = Outcome(outcome) if outcome else None
             log.meta = json.loads(str(f["meta"]))
         return log
-
-
-def _address(buf: np.ndarray) -> int:
-    """Data address of a C-contiguous row buffer."""
-    return int(buf.__array_interface__["data"][0])

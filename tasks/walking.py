@@ -56,7 +56,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -70,6 +69,7 @@ from wbc.sim.biped import Biped
 from wbc.sim.biped_model import FRAMES, BipedParams, build_model
 from wbc.sim.clik import initial_state as clik_initial_state
 from wbc.sim.interface import ControlOutput, Mode, SimState, takeoff_state
+from wbc.sim.row_store import RowStore
 from wbc.sim.slip import simulate
 from wbc.sim.slip_model import EnergyControl, SlipParams, spring_kernel, vlo_state
 from wbc.sim.slip_poincare import FixedPoint, find_fixed_points
@@ -356,11 +356,11 @@ class ControllerLog:
 
     def __init__(self, slip: SlipParams, max_len: int | None = None) -> None:
         self.slip = slip
-        self._rows: deque[tuple[float, ...]] = deque(maxlen=max_len)
+        self._rows = RowStore(self._WIDTH, max_rows=max_len)  # preallocated float64 rows
 
     def append(self, row: tuple[float, ...]) -> None:
         """One tick's row (column layout above)."""
-        self._rows.append(row)
+        self._rows.row()[:] = row
 
     def __len__(self) -> int:
         return len(self._rows)
@@ -370,7 +370,7 @@ class ControllerLog:
 
         A virtual leg is active while it is shorter than l0 (the springs push only: the
         rule of the SLIP task, `SlipComTask.push_only`)."""
-        rows = np.array(self._rows, dtype=float).reshape(len(self._rows), self._WIDTH)
+        rows = self._rows.table()
         p = self.slip
         (x, z), (vx, vz) = rows[:, self._X].T, rows[:, self._V].T
         energy = 0.5 * p.m * (vx * vx + vz * vz) + p.m * p.g * z

@@ -267,6 +267,25 @@ def test_controller_log_derives_energy_and_forces_after_the_run(gait):
     np.testing.assert_allclose(log["leg_force"][0], [f_z, 0.0], rtol=1e-12)
 
 
+def test_controller_log_keeps_the_last_max_len_ticks_in_bounded_memory(gait):
+    """`log_length` (the live view's) keeps the latest ticks only, in preallocated rows
+    whose memory stops growing."""
+    c = WalkingController(gait=gait, log_length=5)
+    s0 = initial_state(c)
+    for k in range(12):
+        c(1e-4 * k, s0)
+    assert len(c.log) == 5
+    np.testing.assert_allclose(c.log.t, 1e-4 * np.arange(7, 12))
+    assert set(c.log.phase) == {int(Mode.SINGLE)} and np.all(c.log.solve_time > 0.0)
+    full = WalkingController(gait=gait)
+    full(0.0, s0)
+    np.testing.assert_array_equal(full.log.slip_energy, c.log.slip_energy[:1])
+    for k in range(20000):  # capacity: the current chunk and those the last 5 rows need
+        c.log.append((1.0 + k, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, np.nan, np.nan, 1e-5))
+    assert len(c.log) == 5 and c.log._rows.capacity <= 3 * 8192
+    assert c.log.t[-1] == 20000.0
+
+
 # ---------------------------------------------------------------- mutation-testing pass
 
 

@@ -22,6 +22,7 @@ from wbc.exceptions import (
 )
 from wbc.robots import TALOS_SOLES, load_robot, reference_configuration
 from wbc.sim.rigid3d import (
+    DivergedError,
     FixedBasePlant,
     FloatingBasePlant,
     Integrator,
@@ -393,3 +394,202 @@ def test_floating_base_bad_input() -> None:
     with pytest.raises(InvalidParameterError, match=r"duration must be > 0 \[s\]"):
         plant.run(q0, v0, tau0, 0.0)
     assert issubclass(NonFiniteError, WbcError)
+
+
+# ---------------------------------------------------------------- one light body
+
+
+def box(mass: float = 0.05, dx: float = 0.02) -> pin.Model:
+    """A single free-flyer body of `mass` [kg], its CoM dx [m] ahead of a frame "sole"
+    3 cm below the joint (a 10 x 6 cm sole in the tests)."""
+    model = pin.Model()
+    j = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    model.appendBodyToJoint(j, pin.Inertia(mass, np.array([dx, 0.0, 0.0]), 1e-4 * np.eye(3)),
+                            pin.SE3.Identity())  # fmt: skip
+    sole = pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.03]))
+    model.addFrame(pin.Frame("sole", j, 0, sole, pin.FrameType.OP_FRAME))
+    return model
+
+
+BOX_Q = np.array([0.0, 0.0, 0.03, 0.0, 0.0, 0.0, 1.0])  # the sole at z = 0, level
+
+
+def box_plant(model: pin.Model | None = None, **kwargs) -> FloatingBasePlant:
+    model = box() if model is None else model
+    return FloatingBasePlant(model, [SurfaceContact("sole", 0.1, 0.06, mu=0.5)], **kwargs)
+
+
+def test_a_50_g_box_stands_with_its_cop_under_its_com() -> None:
+    """A body of one free flyer and no actuated joint (the root is its only joint): the
+    sole carries m g, well below 1 N, at the point under the CoM; the run's times,
+    frames and reports follow the steps."""
+    model = box()
+    plant = box_plant(model)
+    mg = 0.05 * np.linalg.norm(model.gravity.linear)
+    run = plant.run(BOX_Q, np.zeros(6), [], 5e-3)
+    assert run.outcome is Outcome.OK and run.frames == ("sole",)
+    np.testing.assert_allclose(run.t, 1e-3 * np.arange(6), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(run.force[:, 0], np.tile([0.0, 0.0, mg], (5, 1)), atol=1e-12)
+    np.testing.assert_allclose(run.cop[:, 0], np.tile([0.02, 0.0], (5, 1)), atol=1e-12)
+    np.testing.assert_allclose(run.cop_ratio[:, 0], 0.02 / 0.05, rtol=1e-12)
+    assert run.friction_ratio.max() < 1e-12 and run.slip.max() < 1e-12
+    assert len(plant.run(BOX_Q, np.zeros(6), [], 1e-3).t) == 2  # a duration of one step
+    res = plant.step(BOX_Q, np.zeros(6), [])
+    assert res.outcome is Outcome.OK and [r.frame for r in res.contacts] == ["sole"]
+    assert res.contacts[0].normal_force == pytest.approx(mg, rel=1e-12)
+    with pytest.raises(UnsupportedModelError, match="free flyer"):
+        FixedBasePlant(model)
+
+
+def test_the_diverged_threshold_is_relative_to_one_or_the_largest_term() -> None:
+    """residual_tol scales with max(1, |M a|, |h|, |u|, |J^T f|): on the 50 g box every
+    term is below 1 (|h| = m g = 0.49 N), so a tolerance just above the step's residual
+    r passes and one just below fails."""
+    model = box()
+    h = pin.nonLinearEffects(model, model.createData(), BOX_Q, np.zeros(6))
+    assert 0.4 < np.abs(h).max() < 0.5
+    plant = box_plant(model)
+    plant.establish(BOX_Q)
+    r = plant.step(BOX_Q, np.zeros(6), []).residual
+    assert 0.0 < r < 1e-15  # round-off
+    u = plant.generalized_torque(np.zeros(6), np.zeros(0))
+    res = plant.step(BOX_Q, np.zeros(6), [])
+    lam = np.concatenate((res.contacts[0].force, res.contacts[0].torque))[None]
+    assert plant._residual(BOX_Q, np.zeros(6), u, res.a, lam)[1] == 1.0  # the floor
+    for tol, outcome in ((r / 0.7, Outcome.OK), (r / 1.5, Outcome.DIVERGED)):
+        strict = box_plant(model, residual_tol=tol)
+        strict.establish(BOX_Q)
+        assert strict.step(BOX_Q, np.zeros(6), []).outcome is outcome
+
+
+def test_slip_is_the_distance_and_angle_from_the_established_sole() -> None:
+    """Shifted by 1 cm along x and turned by 0.02 rad about the vertical through the
+    sole: slip() is (nc, 2) = (0.01, 0.02), and a step's report has the same slip."""
+    plant = box_plant()
+    plant.establish(BOX_Q)
+    q = BOX_Q.copy()
+    q[0] = 0.01
+    q[3:7] = pin.Quaternion(pin.exp3(np.array([0.0, 0.0, 0.02]))).coeffs()
+    slip = plant.slip(q)
+    assert slip.shape == (1, 2)
+    np.testing.assert_allclose(slip, [[0.01, 0.02]], rtol=1e-12)
+    report = plant.step(q, np.zeros(6), []).contacts[0]
+    assert (report.slip, report.slip_angle) == pytest.approx((0.01, 0.02), rel=1e-12)
+
+
+def test_a_refused_step_reports_its_accelerations_and_the_start_state_as_floats() -> None:
+    """The CoM 8 cm ahead on a 10 cm sole: TIPPING. The step's a and contact wrench
+    satisfy M a + h = J^T f (pinocchio's crba, nonLinearEffects, LOCAL Jacobian), its
+    residual is reported, and the start state comes back as float arrays even when v is
+    given as integers."""
+    model = box(dx=0.08)
+    plant = box_plant(model)
+    plant.establish(BOX_Q)
+    for v in ([0] * 6, np.zeros(6, dtype=int)):
+        res = plant.step(BOX_Q, v, [])
+        assert res.outcome is Outcome.TIPPING and res.contacts[0].cop_ratio > 1.0
+        assert res.v.dtype == np.float64 and res.q.dtype == np.float64
+        np.testing.assert_array_equal(res.v, 0.0)
+        np.testing.assert_array_equal(res.q, BOX_Q)
+    data = model.createData()
+    M = pin.crba(model, data, BOX_Q)
+    M = np.triu(M) + np.triu(M, 1).T
+    pin.computeJointJacobians(model, data, BOX_Q)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, model.getFrameId("sole"), pin.LOCAL)
+    c = res.contacts[0]
+    f = np.concatenate((c.force, c.torque))
+    h = pin.nonLinearEffects(model, data, BOX_Q, np.zeros(6))
+    np.testing.assert_allclose(M @ res.a + h, J.T @ f, rtol=0, atol=1e-12)
+    assert 0.0 <= res.residual < 1e-12
+
+
+def test_an_unloaded_contact_reports_nan_cop_and_infinite_ratios() -> None:
+    """Gravity up: the sole would pull (CONTACT_LOST); its report's CoP is a float NaN
+    pair, the friction and CoP ratios are inf."""
+    model = box()
+    model.gravity = pin.Motion(-model.gravity.vector)
+    plant = box_plant(model)
+    plant.establish(BOX_Q)
+    res = plant.step(BOX_Q, np.zeros(6), [])
+    c = res.contacts[0]
+    assert res.outcome is Outcome.CONTACT_LOST and c.normal_force < 0.0
+    assert c.cop.dtype == np.float64 and c.cop.shape == (2,) and np.isnan(c.cop).all()
+    assert c.friction_ratio == c.cop_ratio == np.inf
+
+
+def test_free_flight_run_has_per_contact_arrays_with_no_contact() -> None:
+    """No contact: the per-contact arrays keep their trailing shapes with nc = 0."""
+    run = FloatingBasePlant(box(), []).run(BOX_Q, np.zeros(6), [], 3e-3)
+    assert run.outcome is Outcome.OK and run.frames == ()
+    assert run.force.shape == run.torque.shape == (3, 0, 3) and run.cop.shape == (3, 0, 2)
+    assert run.slip.shape == run.cop_ratio.shape == (3, 0)
+    np.testing.assert_allclose(run.v[-1, :3], 3e-3 * box().gravity.linear, atol=1e-12)
+
+
+def test_a_finite_step_that_overflows_is_diverged() -> None:
+    """Huge finite states whose step overflows only the position (dt = 1 s, x = v =
+    1.7e308): DivergedError on a fixed-base pendulum, DIVERGED with the start state on
+    the free box; the velocity stays finite (one joint: no Coriolis term; the box
+    translates)."""
+    pendulum = pin.Model()
+    j = pendulum.addJoint(0, pin.JointModelRY(), pin.SE3.Identity(), "hinge")
+    pendulum.appendBodyToJoint(j, pin.Inertia(1.0, np.array([0.0, 0.0, -0.5]),
+                                              0.01 * np.eye(3)), pin.SE3.Identity())  # fmt: skip
+    fixed = FixedBasePlant(pendulum, dt=1.0)
+    with pytest.raises(DivergedError, match="is not finite"):
+        fixed.step([1.7e308], [1.7e308], [0.0])
+    assert np.isfinite(fixed.step([0.3], [0.2], [0.0])).all()
+    plant = FloatingBasePlant(box(), [], dt=1.0)
+    plant.establish(BOX_Q)
+    q, v = BOX_Q.copy(), np.zeros(6)
+    q[0] = v[0] = 1.7e308
+    res = plant.step(q, v, [])
+    assert res.outcome is Outcome.DIVERGED and np.isfinite(res.a).all()
+    np.testing.assert_array_equal(res.q, q)
+    np.testing.assert_array_equal(res.v, v)
+
+
+def test_non_finite_accelerations_report_an_infinite_residual() -> None:
+    """Talos in free flight under torques of 1e308: non-finite accelerations, DIVERGED
+    with residual inf (not evaluated)."""
+    model, q0, _, _ = talos()
+    plant = FloatingBasePlant(model, [])
+    plant.establish(q0)
+    res = plant.step(q0, np.zeros(model.nv), np.full(model.nv - 6, 1e308))
+    assert res.outcome is Outcome.DIVERGED and not np.isfinite(res.a).all()
+    assert res.residual == np.inf
+
+
+def test_plant_defaults_and_refused_contact_arguments() -> None:
+    """The documented defaults (dt 1 ms, Euler, no damping; Baumgarte critically damped
+    at omega = 0.1 / dt: (1e4 1/s^2, 200 1/s) at 1 ms); a model without joints has no
+    root joint; contacts must be a sequence."""
+    fixed = FixedBasePlant(ur5())
+    assert fixed.dt == 1e-3 and fixed.integrator is Integrator.EULER
+    np.testing.assert_array_equal(fixed.damping, np.zeros(6))
+    model, _, tau0, _ = talos()
+    plant = FloatingBasePlant(model, [])
+    np.testing.assert_array_equal(plant.damping, np.zeros(model.nv - 6))
+    v = np.random.default_rng(2).normal(size=model.nv)
+    np.testing.assert_array_equal(plant.generalized_torque(v, tau0)[6:], tau0)
+    assert plant.baumgarte == pytest.approx((1e4, 200.0), rel=1e-12)
+    for dt in (2e-3, 5e-4):
+        omega = 0.1 / dt
+        gains = FloatingBasePlant(model, [], dt=dt).baumgarte
+        assert gains == pytest.approx((omega * omega, 2.0 * omega), rel=1e-12)
+    with pytest.raises(UnsupportedModelError, match="the model's is none"):
+        FloatingBasePlant(pin.Model(), [])
+    sole = SurfaceContact("left_sole_link", *SOLE)
+    for bad in (None, (s for s in [sole]), {sole}):
+        with pytest.raises(InvalidParameterError, match="sequence of SurfaceContact"):
+            FloatingBasePlant(model, bad)
+
+
+def test_run_stores_the_torques_as_floats() -> None:
+    """Torques given as a list of integers are stored as floats."""
+    model, q0, tau0, _ = talos()
+    ints = [round(float(x)) for x in tau0]
+    run = talos_plant().run(q0, np.zeros(model.nv), lambda t, q, v: ints, 1e-3)
+    assert run.tau.dtype == np.float64
+    np.testing.assert_array_equal(run.tau, [ints])

@@ -409,3 +409,41 @@ def test_generator_matrix_is_the_sum_and_the_moment_of_the_forces():
     w = generator_matrix(points) @ forces.ravel()
     np.testing.assert_allclose(w[:3], forces.sum(axis=0), atol=1e-14)
     np.testing.assert_allclose(w[3:], np.cross(points, forces).sum(axis=0), atol=1e-14)
+
+
+def test_wrench_cop_of_a_light_contact_and_nan_when_it_does_not_push() -> None:
+    """The CoP is sum f_zi p_i / F_z for any F_z > 0 (0.5 N here), and a (2,) float NaN
+    when the corners' net normal force is 0 or pulls."""
+    contact = SurfaceContact("s", 0.2, 0.1)
+    corners = np.array([(-0.1, -0.05), (-0.1, 0.05), (0.1, -0.05), (0.1, 0.05)])
+    fz = np.array([0.05, 0.1, 0.15, 0.2])  # 0.5 N in all
+    forces = np.column_stack((np.full(4, 0.01), np.full(4, -0.02), fz))
+    w = wrench(contact, np.eye(3), forces)
+    np.testing.assert_allclose(w.force, forces.sum(axis=0), atol=1e-15)
+    np.testing.assert_allclose(w.cop, fz @ corners / fz.sum(), atol=1e-15)
+    for total in (0.0, -0.5):
+        pull = forces.copy()
+        pull[:, 2] = total / 4
+        cop = wrench(contact, np.eye(3), pull).cop
+        assert cop.shape == (2,) and cop.dtype == np.float64 and np.isnan(cop).all()
+
+
+def test_surface_contact_stores_its_checked_values_as_floats() -> None:
+    """Integers in, floats stored (the checked values replace the given ones); f_min may
+    equal f_max."""
+    c = SurfaceContact("s", 1, 2, mu=3, f_min=400, f_max=400)
+    values = (c.length, c.width, c.mu, c.f_min, c.f_max)
+    assert values == (1.0, 2.0, 3.0, 400.0, 400.0)
+    assert all(type(x) is float for x in values)
+
+
+@pytest.mark.parametrize("normal_axis", [0, 1, 2])
+def test_corner_contacts_carry_the_normal_axis_and_mu(normal_axis: int) -> None:
+    """Every world axis may be the normal; the four corner contacts hold 3-D forces with
+    the surface contact's normal axis and mu."""
+    for mu in (0.3, 1.0):
+        c = SurfaceContact("s", 0.2, 0.1, mu=mu, normal_axis=normal_axis)
+        corners = c.corner_contacts()
+        assert [k.frame for k in corners] == list(c.corner_frames)
+        for k in corners:
+            assert (k.axes, k.normal_axis, k.mu) == ((0, 1, 2), normal_axis, mu)

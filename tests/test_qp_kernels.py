@@ -23,7 +23,7 @@ import qp_oracle as O
 
 from wbc.apps.bench import biped_scenario
 from wbc.constraints import Constraint, FrictionCone, NormalForce, TorqueLimit
-from wbc.exceptions import NoSolutionFound, UnknownNameError
+from wbc.exceptions import InvalidParameterError, NoSolutionFound, UnknownNameError
 from wbc.kernels import qp_table as kt
 from wbc.solvers import get_solver
 from wbc.solvers import qp_formulation as qf
@@ -432,3 +432,117 @@ def _filled(eqs, state):
     builtin = eqs._lay.builtin
     builtin.kernel(state.buf, eqs.R, builtin.table)
     return eqs
+
+
+@pytest.mark.parametrize("name", ["wqp", "hqp"])
+def test_python_daqp_route_solves_problems_with_binding_rows(name: str) -> None:
+    """The Python API route on problems where DAQP must run: a torque limit at 60 % of
+    the unconstrained optimum's largest torque binds (the unconstrained optimum is
+    infeasible, so the kernel's shortcut does not apply); both routes give the same x,
+    at the limit."""
+    for phase in PHASES:
+        state = next(states(phase))
+        free = Stack().add(ComTask("com", axes=(0, 2), kp=10.0))
+        limit = 0.6 * np.abs(get_solver(name).solve(free, state).tau).max()
+        stack = Stack([TorqueLimit(limit)]).add(ComTask("com", axes=(0, 2), kp=10.0))
+        c_route, py_route = get_solver(name, warm_start=True), get_solver(name, warm_start=True)
+        py_route.backend.function = 0
+        assert repr(c_route.backend) == "DaqpBackend(warm_start=True, route='C')"
+        assert repr(py_route.backend) == "DaqpBackend(warm_start=True, route='Python API')"
+        cold = [(c_route.solve(stack, state), py_route.solve(stack, state)) for _ in range(2)]
+        assert all(ws.tab[kt.T_CROUTE] == 0 for ws in workspaces(py_route))
+        for a, b in cold:  # the second solve starts from the first's active set
+            assert np.abs(a.tau).max() == pytest.approx(limit, rel=1e-9)
+            assert b.iterations == a.iterations
+            np.testing.assert_allclose(b.x, a.x, rtol=0, atol=1e-12 * np.abs(a.x).max())
+        assert cold[0][0].iterations > cold[1][0].iterations
+
+
+def active_set_optimum(p: QpProblem) -> np.ndarray:
+    """The optimum of a small strictly convex QP by enumerating active sets: the KKT
+    point of (equalities + the rows held at a bound) that is feasible with multipliers
+    of the right sign."""
+    import itertools
+
+    n, me = p.H.shape[0], p.A.shape[0]
+    for sides in itertools.product((0, -1, 1), repeat=p.C.shape[0]):
+        rows = [i for i, s in enumerate(sides) if s]
+        e = np.array([p.l[i] if sides[i] < 0 else p.u[i] for i in rows])
+        if not np.isfinite(e).all():
+            continue
+        E = np.vstack((p.A, p.C[rows]))
+        e = np.concatenate((p.b, e))
+        K = np.block([[p.H, E.T], [E, np.zeros((len(e), len(e)))]])
+        try:
+            sol = np.linalg.solve(K, np.concatenate((-p.g, e)))
+        except np.linalg.LinAlgError:
+            continue
+        x, mult = sol[:n], sol[n + me :]
+        Cx = p.C @ x
+        if (
+            np.all(Cx >= p.l - 1e-12)
+            and np.all(Cx <= p.u + 1e-12)
+            and all(mult * np.array([sides[i] for i in rows]) >= -1e-12)
+        ):
+            return x
+    raise AssertionError("no active set is optimal")
+
+
+def test_daqp_backend_solves_a_full_form_problem() -> None:
+    """DaqpBackend given a QpProblem (the full form, DAQP's Python API): the optimum of
+    a small QP whose binding rows are one-sided (l = -inf) and whose free row has a
+    bound beyond 1e30, equal to the active-set enumeration; an infeasible one goes to
+    the ProxQP fallback and raises, naming DAQP's exit flag."""
+    from wbc.solvers.qp_backends import DaqpBackend
+
+    rng = np.random.default_rng(3)
+    M = rng.normal(size=(4, 4))
+    H = M @ M.T + np.eye(4)
+    g = rng.normal(size=4)
+    A, b = np.array([[1.0, 1.0, 0.0, 0.0]]), np.array([0.5])
+    C = np.vstack((np.eye(4)[[0, 2]], np.ones(4), rng.normal(size=4)))
+    free = np.linalg.solve(np.block([[H, A.T], [A, np.zeros((1, 1))]]), np.r_[-g, b])[:4]
+    l = np.array([-np.inf, -np.inf, -np.inf, -np.inf])
+    u = np.array([free[0] - 0.3, free[2] - 0.2, 1e40, np.inf])
+    p = QpProblem(H, g, A, b, C, l, u)
+    ref = active_set_optimum(p)
+    assert (C[:2] @ ref >= u[:2] - 1e-9).any()  # a one-sided row binds
+    x, iterations = DaqpBackend().solve("full", p)
+    assert iterations > 0
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-10)
+    e0 = np.eye(4)[[0, 0]]  # x0 >= 1 and x0 <= 0
+    bad = QpProblem(H, g, A, b, e0, np.array([1.0, -1.0]), np.array([2.0, 0.0]))
+    with pytest.raises(NoSolutionFound, match=r"^daqp: INFEASIBLE \(-1\); proxqp"):
+        DaqpBackend().solve("full", bad)
+
+
+def test_formulation_pieces_without_contacts_and_without_distribution() -> None:
+    """Without contacts (or with distribution 0) there is no distribution term: cost
+    equals the oracle's; the constraint rows too."""
+    f, o = qf.QpFormulation(regularization=(1e-10, 0.3, 0.1)), O.OracleFormulation(
+        regularization=(1e-10, 0.3, 0.1))  # fmt: skip
+    q, v, _ = SC.states["single"][0]
+    flight = SC.robot.update(q, v, ())
+    assert flight.nk == 0 and f.distribution_cost(flight, None, None) is None
+    a = TorqueTask("a", weights=(10.0, 1.0, 1.0, 1.0, 1.0), target=np.arange(5.0))
+    torque = [(a.compute(flight), 1.0, np.array((10.0, 1.0, 1.0, 1.0, 1.0)))]
+    J, r = flight.J_com[[0, 2]], np.array([0.3, -0.2])
+    H, g = f.cost(flight, J, r, 1.0, torque)
+    Ho, go = o.cost(flight, J, r, 1.0, torque)
+    np.testing.assert_allclose(H, Ho, rtol=0, atol=1e-12 * np.abs(Ho).max())
+    np.testing.assert_allclose(g, go, rtol=0, atol=1e-12 * np.abs(go).max())
+    double = next(states("double"))
+    assert qf.QpFormulation(distribution=0.0).distribution_cost(double, None, None) is None
+    stack = Stack([TorqueLimit(50.0), NormalForce(10.0, contacts="stance_foot")])
+    for got, ref in zip(f.constraints(stack, double), o.constraints(stack, double), strict=True):
+        np.testing.assert_array_equal(got, ref)
+
+
+def test_force_references_take_a_contacts_forces_or_four_corners() -> None:
+    f = qf.QpFormulation()
+    for force in (np.zeros(3), np.zeros((4, 3))):
+        f.set_force_reference("sole", force)
+        np.testing.assert_array_equal(f.force_references["sole"][0], force)
+    for bad in (np.zeros((3, 3)), np.zeros((4, 4)), np.zeros((5, 3)), np.zeros((4, 3, 1))):
+        with pytest.raises(InvalidParameterError, match=r"must be \(dim,\) or \(4, 3\)"):
+            f.set_force_reference("sole", bad)

@@ -861,3 +861,32 @@ def test_torque_terms_follow_a_changed_torque_target() -> None:
     task.weights = np.array(W_TORQUE)
     assert np.abs(reweighted - after).max() > 1e-3
     np.testing.assert_allclose(get_solver("fl").solve(stack, s).tau, after, atol=1e-9)
+
+
+def test_nullspace_singular_level_names_the_level_and_the_rows_above() -> None:
+    """The error counts the projected rows of the levels above the failing one."""
+    s = state_at("single", 2)
+    com = ComTask("com", axes=(0, 2), force_kp=100.0, target=(0.0, 1.0))
+    again = ComTask("again", axes=(0, 2), force_kp=100.0, target=(0.0, 1.0))
+    foot = FrameTask("foot", frame="swing_foot", axes=(0, 2), force_kp=10.0, target=(0, 0))
+    two = Stack().add(com).add(again).add(foot, level=1)  # level 0: 4 rows of rank 2
+    with pytest.raises(SingularStackError, match=r"above level 1 are singular \(4 rows\)"):
+        get_solver("nullspace").solve(two, s)
+    hip = OrientationTask("hip", frame="hip", force_kp=10.0)
+    three = Stack().add(hip).add(com, level=1).add(again, level=1).add(foot, level=2)
+    with pytest.raises(SingularStackError, match=r"above level 2 are singular \(5 rows\)"):
+        get_solver("nullspace").solve(three, s)
+
+
+def test_qpsolvers_backends_warm_start_from_the_last_solution_and_report_iterations() -> None:
+    """The guess of a structure is the previous solution (OSQP converges in fewer
+    iterations from it); a backend that reports no count (daqp through qpsolvers)
+    gives 0."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        osqp = get_solver("wqp", backend="qpsolvers:osqp")
+        first, again = (osqp.solve(SC.stacks["single"], state_at("single", 1)) for _ in range(2))
+        assert again.iterations < first.iterations
+        np.testing.assert_allclose(again.x, first.x, atol=1e-3 * np.abs(first.x).max())
+        daqp = get_solver("wqp", backend="qpsolvers:daqp")
+        assert daqp.solve(SC.stacks["single"], state_at("single", 1)).iterations == 0

@@ -447,3 +447,21 @@ def test_corner_contacts_carry_the_normal_axis_and_mu(normal_axis: int) -> None:
         assert [k.frame for k in corners] == list(c.corner_frames)
         for k in corners:
             assert (k.axes, k.normal_axis, k.mu) == ((0, 1, 2), normal_axis, mu)
+
+
+@pytest.mark.parametrize("pyramid", ["inscribed", "circumscribed"])
+def test_friction_rows_of_a_sole_are_its_corners_pyramids_side_by_side(pyramid: str) -> None:
+    """FrictionCone's rows over a sole's 12 corner forces: corner i's pyramid rows act
+    on corner i's force only, in corner order."""
+    robot = talos()
+    state = robot.update(level_soles(), np.zeros(robot.nv))
+    cone = FrictionCone(0.6, pyramid=pyramid)
+    contact = robot.contacts["left_sole_link"]
+    rows = cone.surface_rows(contact, state)
+    corners = [cone.force_rows(c, state) for c in state.robot._corners[contact.frame]]
+    f = RNG.normal(size=(4, 3))
+    np.testing.assert_allclose(rows.K @ f.ravel(),
+                               np.concatenate([c.K @ fi for c, fi in zip(corners, f, strict=True)]),
+                               atol=1e-15)  # fmt: skip
+    np.testing.assert_array_equal(rows.hi, np.concatenate([c.hi for c in corners]))
+    assert all(np.abs(c.K).sum() > 0 for c in corners)

@@ -159,3 +159,23 @@ def test_walks_with_the_tick_equal_walks_with_solve(name):
     assert wrapped[0].calls >= len(b.log) - 1  # every tick went through solve (some twice)
     for field in ("t", "q", "v", "tau", "stance_force", "front_force"):
         np.testing.assert_array_equal(getattr(a.log, field), getattr(b.log, field), field)
+
+
+def test_a_solver_without_a_kernel_tick_runs_solve_each_tick(scenario):
+    """Solver.prepare_tick's default: a Solver subclass of its own (no kernel) ticks
+    through its solve, at every state."""
+    from wbc.solvers.base import Solver
+
+    class Wrapped(Solver):
+        def __init__(self):
+            self.inner = get_solver("wqp")
+
+        def _solve(self, stack, state):
+            return self.inner.solve(stack, state)
+
+    stack, robot = scenario.stacks["single"], scenario.robot
+    oracle, tick = get_solver("wqp"), Tick(Wrapped(), stack)
+    for i, (q, v, contacts) in enumerate(scenario.states["single"][:3]):
+        scenario.set_targets("single", i)
+        state = robot.update(q, v, contacts)
+        assert np.array_equal(tick(state), oracle.solve(stack, state).tau)

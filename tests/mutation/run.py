@@ -35,6 +35,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -168,7 +169,7 @@ def results(group: str, before: bool = False) -> dict[str, dict[str, str]]:
     root = BUILD / group / "mutants"
     out: dict[str, dict[str, str]] = {}
     for meta in sorted(root.rglob("*.py.meta")) if root.exists() else []:
-        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        codes = _read_meta(meta)
         if codes:
             module = ".".join(meta.relative_to(root).with_suffix("").with_suffix("").parts)
             out[module] = {k: COLUMN_BY_EXIT_CODE.get(v, "timeout") for k, v in codes.items()}
@@ -177,6 +178,18 @@ def results(group: str, before: bool = False) -> dict[str, dict[str, str]]:
                     if v == "not run" and k in older.get(module, {}):
                         v = out[module][k] = older[module][k]
     return out
+
+
+def _read_meta(meta: Path) -> dict[str, int | None]:
+    """A .meta file's verdicts; re-read while a running mutmut is rewriting it."""
+    for attempt in range(20):
+        try:
+            return json.loads(meta.read_text())["exit_code_by_key"]
+        except json.JSONDecodeError:
+            if attempt == 19:
+                raise
+            time.sleep(0.5)
+    return {}
 
 
 def _load(group: str, name: str) -> dict[str, dict[str, str]]:
@@ -278,6 +291,8 @@ def check(mutants: list[str], groups: list[str], tests: list[str] | None) -> int
         mirror = build_mirror(group, common, specs[group])
         module = name.split(".x")[0]  # wbc.solvers.base.x__per_equations__mutmut_3
         source = mirror / Path(*module.split(".")).with_suffix(".py")
+        if not source.exists():  # a package's __init__ (wbc.solvers.x_solve__mutmut_16)
+            source = mirror / Path(*module.split(".")) / "__init__.py"
         original, stat = source.read_bytes(), source.stat()
         try:
             subprocess.run([sys.executable, "-m", "mutmut", "apply", name], cwd=mirror, check=True)

@@ -890,3 +890,18 @@ def test_qpsolvers_backends_warm_start_from_the_last_solution_and_report_iterati
         np.testing.assert_allclose(again.x, first.x, atol=1e-3 * np.abs(first.x).max())
         daqp = get_solver("wqp", backend="qpsolvers:daqp")
         assert daqp.solve(SC.stacks["single"], state_at("single", 1)).iterations == 0
+
+
+def test_nullspace_double_support_distributes_toward_the_torque_target() -> None:
+    """Eq. (27) with a torque target tau_d != 0: nullspace's torques are the W-distribution
+    about tau_d (distribute_torques leaves them unchanged), and differ from tau_d = 0's."""
+    s = state_at("double", 3)
+    target = np.array([5.0, -3.0, 2.0, 1.0, -4.0])
+    stack = three_levels(True)[1].add(TorqueTask("torque", weights=W_TORQUE, target=target), 5)
+    sol = get_solver("nullspace").solve(stack, s)
+    W, tau_d = torque_norm([(stack.task("torque").compute(s), 1.0, np.array(W_TORQUE))], 5)
+    assert np.abs(tau_d).max() > 1.0
+    again, _ = distribute_torques(s, sol.tau, W, tau_d)
+    np.testing.assert_allclose(again, sol.tau, atol=1e-9)
+    zero, _ = distribute_torques(s, sol.tau, W, np.zeros(5))
+    assert np.abs(zero - sol.tau).max() > 1e-3

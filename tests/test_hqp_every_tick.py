@@ -201,4 +201,6 @@ def test_a_level_without_a_solution_names_itself_its_rows_and_other_backends() -
     assert [label for label, _ in e.violated] == [f"torque_limit[row {j}]" for j in knees]
     assert all(300.0 < v < 400.0 for _, v in e.violated)
     assert "proxqp" in e.backends and "backend='proxqp'" in msg and "osqp" in msg
+    # the other backends: not the one that failed, not the qpsolvers: routes
+    assert "daqp" not in e.backends and not any(b.startswith("qpsolvers:") for b in e.backends)
     assert np.abs(e.problem.A @ e.x - e.problem.b).max() < 1e-6  # the point meets the dynamics

@@ -500,10 +500,10 @@ def test_daqp_backend_solves_a_full_form_problem() -> None:
     H = M @ M.T + np.eye(4)
     g = rng.normal(size=4)
     A, b = np.array([[1.0, 1.0, 0.0, 0.0]]), np.array([0.5])
-    C = np.vstack((np.eye(4)[[0, 2]], np.ones(4), rng.normal(size=4)))
+    C = np.vstack((np.eye(4)[[0, 2]], np.ones(4), rng.normal(size=(2, 4))))
     free = np.linalg.solve(np.block([[H, A.T], [A, np.zeros((1, 1))]]), np.r_[-g, b])[:4]
-    l = np.array([-np.inf, -np.inf, -np.inf, -np.inf])
-    u = np.array([free[0] - 0.3, free[2] - 0.2, 1e40, np.inf])
+    l = np.array([-np.inf, -np.inf, -np.inf, -np.inf, -1e3])
+    u = np.array([free[0] - 0.3, free[2] - 0.2, 1e40, np.inf, np.inf])
     p = QpProblem(H, g, A, b, C, l, u)
     ref = active_set_optimum(p)
     assert (C[:2] @ ref >= u[:2] - 1e-9).any()  # a one-sided row binds

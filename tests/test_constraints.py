@@ -220,37 +220,43 @@ def test_custom_constraint_rows_pass_through_the_cached_plan() -> None:
 
 
 def test_several_generic_constraints_and_one_without_rows_in_the_qp() -> None:
-    """Two constraints with `rows` only, each binding, and one that has no row at this
-    state: the QP holds both limits; without the empty one it gives the same x."""
+    """Two constraints with `rows` only, one binding at its upper bound, one at its lower
+    bound, and one that has no row at this state: the QP holds both limits; without the
+    empty one it gives the same x."""
     from wbc.constraints import Constraint
     from wbc.solvers import get_solver
 
-    class TorqueBelow(Constraint):
-        type_name = "torque_below"
+    class TorqueBounds(Constraint):
+        type_name = "torque_bounds"
 
-        def __init__(self, name: str, joint: int, limit: float, rows: int = 1) -> None:
+        def __init__(self, name: str, joint: int, lo: float, hi: float, rows: int = 1) -> None:
             super().__init__(name)
-            self.joint, self.limit, self.n = joint, limit, rows
+            self.joint, self.lo, self.hi, self.n = joint, lo, hi, rows
 
         def rows(self, state):
             A = np.zeros((self.n, state.nx))
             A[:, state.nv + self.joint] = 1.0
-            return A, np.full(self.n, -np.inf), np.full(self.n, self.limit)
+            return A, np.full(self.n, self.lo), np.full(self.n, self.hi)
 
     state = SC.robot.update(*SC.states["double"][5])
     free = get_solver("wqp").solve(biped_scenario(constraints=False).stacks["double"], state)
-    a, b = (TorqueBelow(n, j, free.tau[j] - 5.0) for n, j in (("a", 0), ("b", 2)))
+    a = TorqueBounds("a", 0, -np.inf, free.tau[0] - 5.0)  # binds at hi
+    b = TorqueBounds("b", 2, free.tau[2] + 5.0, np.inf)  # binds at lo
     sols = []
-    for extra in ([], [TorqueBelow("none", 1, 0.0, rows=0)]):
+    for extra in ([], [TorqueBounds("none", 1, -np.inf, 0.0, rows=0)]):
         stack = biped_scenario(constraints=False).stacks["double"]
         for c in (a, b, *extra):
             stack.constrain(c)
         sols.append(get_solver("wqp").solve(stack, state))
     for sol in sols:
         assert sol.tau[0] == pytest.approx(free.tau[0] - 5.0, abs=1e-6)
-        assert sol.tau[2] == pytest.approx(free.tau[2] - 5.0, abs=1e-6)
+        assert sol.tau[2] == pytest.approx(free.tau[2] + 5.0, abs=1e-6)
     np.testing.assert_allclose(sols[1].x, sols[0].x, rtol=0, atol=1e-12 * np.abs(sols[0].x).max())
     only_empty = biped_scenario(constraints=False).stacks["double"]
-    only_empty.constrain(TorqueBelow("none", 1, 0.0, rows=0))
+    only_empty.constrain(TorqueBounds("none", 1, -np.inf, 0.0, rows=0))
     sol = get_solver("wqp").solve(only_empty, state)
     np.testing.assert_allclose(sol.x, free.x, rtol=0, atol=1e-12 * np.abs(free.x).max())
+    # the cached plan of a list of generic constraints only (fl's and nullspace's rows)
+    rows, plain = ConstraintRows()([a, b], state), stack_rows([a, b], state)
+    for got, ref in zip(rows, plain, strict=True):
+        np.testing.assert_array_equal(got, ref)

@@ -465,3 +465,16 @@ def test_friction_rows_of_a_sole_are_its_corners_pyramids_side_by_side(pyramid: 
                                atol=1e-15)  # fmt: skip
     np.testing.assert_array_equal(rows.hi, np.concatenate([c.hi for c in corners]))
     assert all(np.abs(c.K).sum() > 0 for c in corners)
+
+
+def test_normal_force_rows_of_a_sole_and_a_fixed_total() -> None:
+    """NormalForce on a sole: each corner's f_n >= 0 (rows 0-3), and f_min <= the sum <=
+    f_max (row 4), which may fix the total (f_min = f_max)."""
+    robot = talos()
+    state = robot.update(level_soles(), np.zeros(robot.nv))
+    contact = SurfaceContact("left_sole_link", LENGTH, WIDTH, f_min=400.0, f_max=400.0)
+    rows = NormalForce(0.0).surface_rows(contact, state)
+    np.testing.assert_array_equal(rows.lo, [0.0, 0.0, 0.0, 0.0, 400.0])
+    np.testing.assert_array_equal(rows.hi, [np.inf] * 4 + [400.0])
+    f = RNG.normal(size=(4, 3))
+    np.testing.assert_array_equal(rows.K @ f.ravel(), np.r_[f[:, 2], f[:, 2].sum()])

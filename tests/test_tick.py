@@ -179,3 +179,25 @@ def test_a_solver_without_a_kernel_tick_runs_solve_each_tick(scenario):
         scenario.set_targets("single", i)
         state = robot.update(q, v, contacts)
         assert np.array_equal(tick(state), oracle.solve(stack, state).tau)
+
+
+@pytest.mark.parametrize("name", ["fl", "nullspace"])
+def test_kernel_tick_distributes_toward_a_torque_target(scenario, name):
+    """In double support with a torque target, the prepared tick gives solve's torques
+    (the eq. (27) distribution about tau_d)."""
+    from wbc.tasks.generic import TorqueTask
+
+    stack, robot = scenario.stacks["double"], scenario.robot
+    q, v, contacts = scenario.states["double"][0]
+    scenario.set_targets("double", 0)
+    state = robot.update(q, v, contacts)
+    target = np.array([5.0, -3.0, 2.0, 1.0, -4.0])
+    stack.add(TorqueTask("tau_target", weights=(10.0, 1.0, 1.0, 1.0, 1.0), target=target), 9)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            expected = get_solver(name).solve(stack, state).tau
+            tau = Tick(get_solver(name), stack)(state)
+    finally:
+        stack.remove("tau_target")
+    assert np.array_equal(tau, expected)

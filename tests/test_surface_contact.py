@@ -477,4 +477,4 @@ def test_normal_force_rows_of_a_sole_and_a_fixed_total() -> None:
     np.testing.assert_array_equal(rows.lo, [0.0, 0.0, 0.0, 0.0, 400.0])
     np.testing.assert_array_equal(rows.hi, [np.inf] * 4 + [400.0])
     f = RNG.normal(size=(4, 3))
-    np.testing.assert_array_equal(rows.K @ f.ravel(), np.r_[f[:, 2], f[:, 2].sum()])
+    np.testing.assert_allclose(rows.K @ f.ravel(), np.r_[f[:, 2], f[:, 2].sum()], atol=1e-14)

@@ -861,3 +861,47 @@ def test_torque_terms_follow_a_changed_torque_target() -> None:
     task.weights = np.array(W_TORQUE)
     assert np.abs(reweighted - after).max() > 1e-3
     np.testing.assert_allclose(get_solver("fl").solve(stack, s).tau, after, atol=1e-9)
+
+
+def test_nullspace_singular_level_names_the_level_and_the_rows_above() -> None:
+    """The error counts the projected rows of the levels above the failing one."""
+    s = state_at("single", 2)
+    com = ComTask("com", axes=(0, 2), force_kp=100.0, target=(0.0, 1.0))
+    again = ComTask("again", axes=(0, 2), force_kp=100.0, target=(0.0, 1.0))
+    foot = FrameTask("foot", frame="swing_foot", axes=(0, 2), force_kp=10.0, target=(0, 0))
+    two = Stack().add(com).add(again).add(foot, level=1)  # level 0: 4 rows of rank 2
+    with pytest.raises(SingularStackError, match=r"above level 1 are singular \(4 rows\)"):
+        get_solver("nullspace").solve(two, s)
+    hip = OrientationTask("hip", frame="hip", force_kp=10.0)
+    three = Stack().add(hip).add(com, level=1).add(again, level=1).add(foot, level=2)
+    with pytest.raises(SingularStackError, match=r"above level 2 are singular \(5 rows\)"):
+        get_solver("nullspace").solve(three, s)
+
+
+def test_qpsolvers_backends_warm_start_from_the_last_solution_and_report_iterations() -> None:
+    """The guess of a structure is the previous solution (OSQP converges in fewer
+    iterations from it); a backend that reports no count (daqp through qpsolvers)
+    gives 0."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        osqp = get_solver("wqp", backend="qpsolvers:osqp")
+        first, again = (osqp.solve(SC.stacks["single"], state_at("single", 1)) for _ in range(2))
+        assert again.iterations < first.iterations
+        np.testing.assert_allclose(again.x, first.x, atol=1e-3 * np.abs(first.x).max())
+        daqp = get_solver("wqp", backend="qpsolvers:daqp")
+        assert daqp.solve(SC.stacks["single"], state_at("single", 1)).iterations == 0
+
+
+def test_nullspace_double_support_distributes_toward_the_torque_target() -> None:
+    """Eq. (27) with a torque target tau_d != 0: nullspace's torques are the W-distribution
+    about tau_d (distribute_torques leaves them unchanged), and differ from tau_d = 0's."""
+    s = state_at("double", 3)
+    target = np.array([5.0, -3.0, 2.0, 1.0, -4.0])
+    stack = three_levels(True)[1].add(TorqueTask("torque", weights=W_TORQUE, target=target), 5)
+    sol = get_solver("nullspace").solve(stack, s)
+    W, tau_d = torque_norm([(stack.task("torque").compute(s), 1.0, np.array(W_TORQUE))], 5)
+    assert np.abs(tau_d).max() > 1.0
+    again, _ = distribute_torques(s, sol.tau, W, tau_d)
+    np.testing.assert_allclose(again, sol.tau, atol=1e-9)
+    zero, _ = distribute_torques(s, sol.tau, W, np.zeros(5))
+    assert np.abs(zero - sol.tau).max() > 1e-3

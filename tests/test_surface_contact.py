@@ -409,3 +409,72 @@ def test_generator_matrix_is_the_sum_and_the_moment_of_the_forces():
     w = generator_matrix(points) @ forces.ravel()
     np.testing.assert_allclose(w[:3], forces.sum(axis=0), atol=1e-14)
     np.testing.assert_allclose(w[3:], np.cross(points, forces).sum(axis=0), atol=1e-14)
+
+
+def test_wrench_cop_of_a_light_contact_and_nan_when_it_does_not_push() -> None:
+    """The CoP is sum f_zi p_i / F_z for any F_z > 0 (0.5 N here), and a (2,) float NaN
+    when the corners' net normal force is 0 or pulls."""
+    contact = SurfaceContact("s", 0.2, 0.1)
+    corners = np.array([(-0.1, -0.05), (-0.1, 0.05), (0.1, -0.05), (0.1, 0.05)])
+    fz = np.array([0.05, 0.1, 0.15, 0.2])  # 0.5 N in all
+    forces = np.column_stack((np.full(4, 0.01), np.full(4, -0.02), fz))
+    w = wrench(contact, np.eye(3), forces)
+    np.testing.assert_allclose(w.force, forces.sum(axis=0), atol=1e-15)
+    np.testing.assert_allclose(w.cop, fz @ corners / fz.sum(), atol=1e-15)
+    for total in (0.0, -0.5):
+        pull = forces.copy()
+        pull[:, 2] = total / 4
+        cop = wrench(contact, np.eye(3), pull).cop
+        assert cop.shape == (2,) and cop.dtype == np.float64 and np.isnan(cop).all()
+
+
+def test_surface_contact_stores_its_checked_values_as_floats() -> None:
+    """Integers in, floats stored (the checked values replace the given ones); f_min may
+    equal f_max."""
+    c = SurfaceContact("s", 1, 2, mu=3, f_min=400, f_max=400)
+    values = (c.length, c.width, c.mu, c.f_min, c.f_max)
+    assert values == (1.0, 2.0, 3.0, 400.0, 400.0)
+    assert all(type(x) is float for x in values)
+
+
+@pytest.mark.parametrize("normal_axis", [0, 1, 2])
+def test_corner_contacts_carry_the_normal_axis_and_mu(normal_axis: int) -> None:
+    """Every world axis may be the normal; the four corner contacts hold 3-D forces with
+    the surface contact's normal axis and mu."""
+    for mu in (0.3, 1.0):
+        c = SurfaceContact("s", 0.2, 0.1, mu=mu, normal_axis=normal_axis)
+        corners = c.corner_contacts()
+        assert [k.frame for k in corners] == list(c.corner_frames)
+        for k in corners:
+            assert (k.axes, k.normal_axis, k.mu) == ((0, 1, 2), normal_axis, mu)
+
+
+@pytest.mark.parametrize("pyramid", ["inscribed", "circumscribed"])
+def test_friction_rows_of_a_sole_are_its_corners_pyramids_side_by_side(pyramid: str) -> None:
+    """FrictionCone's rows over a sole's 12 corner forces: corner i's pyramid rows act
+    on corner i's force only, in corner order."""
+    robot = talos()
+    state = robot.update(level_soles(), np.zeros(robot.nv))
+    cone = FrictionCone(0.6, pyramid=pyramid)
+    contact = robot.contacts["left_sole_link"]
+    rows = cone.surface_rows(contact, state)
+    corners = [cone.force_rows(c, state) for c in state.robot._corners[contact.frame]]
+    f = RNG.normal(size=(4, 3))
+    np.testing.assert_allclose(rows.K @ f.ravel(),
+                               np.concatenate([c.K @ fi for c, fi in zip(corners, f, strict=True)]),
+                               atol=1e-15)  # fmt: skip
+    np.testing.assert_array_equal(rows.hi, np.concatenate([c.hi for c in corners]))
+    assert all(np.abs(c.K).sum() > 0 for c in corners)
+
+
+def test_normal_force_rows_of_a_sole_and_a_fixed_total() -> None:
+    """NormalForce on a sole: each corner's f_n >= 0 (rows 0-3), and f_min <= the sum <=
+    f_max (row 4), which may fix the total (f_min = f_max)."""
+    robot = talos()
+    state = robot.update(level_soles(), np.zeros(robot.nv))
+    contact = SurfaceContact("left_sole_link", LENGTH, WIDTH, f_min=400.0, f_max=400.0)
+    rows = NormalForce(0.0).surface_rows(contact, state)
+    np.testing.assert_array_equal(rows.lo, [0.0, 0.0, 0.0, 0.0, 400.0])
+    np.testing.assert_array_equal(rows.hi, [np.inf] * 4 + [400.0])
+    f = RNG.normal(size=(4, 3))
+    np.testing.assert_allclose(rows.K @ f.ravel(), np.r_[f[:, 2], f[:, 2].sum()], atol=1e-14)

@@ -7,7 +7,7 @@ the simulated time advanced over `--seconds` of wall time is the real-time facto
 (1 = keeps up); the app's own smoothed figure and its "behind" flag are printed too.
 
     python benchmarks/live_keeps_up.py [--seconds 10] [--solvers fl wqp] [--json]
-                                       [--compute-share 0.8]
+                                       [--compute-share 0.9]
 
 Needs ``/usr/bin/chromium`` (Debian's package) and playwright (the test extra).
 Exit status 2 with a one-line message when either is missing.
@@ -34,7 +34,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def measure(solver: str, seconds: float, warmup: float = 3.0, share: float = 0.8) -> dict:
+def measure(solver: str, seconds: float, warmup: float = 3.0, share: float = 0.9) -> dict:
     """Real-time factor of the live view for `solver` with Chromium on the page
     (`share`: `LiveApp`'s compute_share)."""
     from playwright.sync_api import sync_playwright
@@ -78,8 +78,8 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=10.0, help="measured wall time [s]")
     parser.add_argument("--solvers", nargs="+", default=["fl", "nullspace", "wqp", "hqp"])
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--compute-share", type=float, default=0.8,
-                        help="LiveApp's compute_share (default 0.8)")  # fmt: skip
+    parser.add_argument("--compute-share", type=float, default=0.9,
+                        help="LiveApp's compute_share (default 0.9)")  # fmt: skip
     args = parser.parse_args()
     if not CHROMIUM.exists():
         print(f"live_keeps_up: {CHROMIUM} not found (Debian's chromium package)", file=sys.stderr)

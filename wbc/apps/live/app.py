@@ -34,7 +34,9 @@ class LiveApp:
         host: interface to serve on (127.0.0.1: this machine only).
         port: TCP port (viser moves to the next free one if it is taken; see `url`).
         display_rate: scene updates per second [Hz].
-        compute_share: the share of a frame the simulation may take, in (0, 1).
+        compute_share: the share of a frame the simulation may take, in (0, 1); 0.9
+            leaves the ~2 ms of drawing (at 30 Hz, 7 % of a frame) and viser's thread the
+            rest (0.8: the live view with Chromium on 2 cores ran 5-45 % slower).
         history: time window of the plots [s] (simulated time).
     """
 
@@ -45,7 +47,7 @@ class LiveApp:
         host: str = "127.0.0.1",
         port: int = 8080,
         display_rate: float = 30.0,
-        compute_share: float = 0.8,
+        compute_share: float = 0.9,
         history: float = 10.0,
     ) -> None:
         self.session = session if session is not None else LiveSession()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import io
 import json
 import subprocess
@@ -11,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import scripts
 
 from wbc.cli import main
 
@@ -30,7 +30,6 @@ FP_KEYS = {
     "peak_grf_total",
 }
 PNG = b"\x89PNG\r\n\x1a\n"
-ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -124,11 +123,7 @@ def test_console_script_smoke():
 
 
 def test_example_runs(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location(
-        "slip_limit_cycle", ROOT / "examples" / "slip_limit_cycle.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = scripts.load("examples/slip_limit_cycle.py")
     assert module.main(["--steps", "2", "--plot", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "stable" in out and "energy control" in out

@@ -10,15 +10,14 @@ tests/test_live_browser.py.
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import re
 import socket
 import threading
-from pathlib import Path
 
 import numpy as np
 import pytest
+import scripts
 
 from wbc.apps.live import LiveApp, LiveSession, LiveSettings, Snapshot
 from wbc.apps.live import session as live_session
@@ -33,7 +32,6 @@ from wbc.sim.slip import SlipParams
 from wbc.solvers import available_solvers, get_solver
 from wbc.tasks.walking import WalkingController, WalkingParams
 
-ROOT = Path(__file__).resolve().parents[1]
 T = 1e-4  # the default control period [s]
 BIPED = Biped()
 #: outcomes of a run that the robot's motion ended (not the controller, not the clock)
@@ -551,9 +549,7 @@ def test_cli_live_serves_and_rejects_bad_options(capsys):
 
 
 def test_example_runs_briefly(capsys):
-    spec = importlib.util.spec_from_file_location("live_viser", ROOT / "examples/live_viser.py")
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
+    example = scripts.load("examples/live_viser.py")
     assert example.main(["--port", str(free_port()), "--seconds", "0.5"]) == 0
     out = capsys.readouterr().out
     assert "WalkingController" in out and "simulated" in out

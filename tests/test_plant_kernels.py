@@ -3,14 +3,13 @@ pre-kernel plant, and each kernel against the numpy/pinocchio computation it rep
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+import scripts
 from scipy.linalg.lapack import dposv
 
 from wbc.sim import biped as B
@@ -20,12 +19,7 @@ from wbc.sim.contacts import contact_forces
 from wbc.sim.hybrid import HybridSimulator, Mode, SimConfig, SimState, Terrain
 from wbc.sim.sim_log import SimLog
 
-FIXTURES = Path(__file__).resolve().parent / "fixtures"
-_spec = importlib.util.spec_from_file_location(
-    "record_plant_trajectories", FIXTURES / "record_plant_trajectories.py"
-)
-rec = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(rec)
+rec = scripts.load("tests/fixtures/record_plant_trajectories.py")
 
 FIXTURE = np.load(rec.PATH)
 #: tolerance of the trajectories against the fixture: relative to each column's scale

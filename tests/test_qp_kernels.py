@@ -14,12 +14,10 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 import qp_oracle as O
+import scripts
 
 from wbc.apps.bench import biped_scenario
 from wbc.constraints import Constraint, FrictionCone, NormalForce, TorqueLimit
@@ -34,7 +32,6 @@ from wbc.tasks.generic import ComTask, TorqueTask
 
 SC = biped_scenario(n_states=20)
 PHASES = ("single", "double")
-FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 
 def states(phase: str, every: int = 1):
@@ -366,12 +363,7 @@ def test_constraints_without_affine_rows() -> None:
 
 
 def _recorder():
-    spec = importlib.util.spec_from_file_location(
-        "record_solver_torques", FIXTURES / "record_solver_torques.py"
-    )
-    rec = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(rec)
-    return rec
+    return scripts.load("tests/fixtures/record_solver_torques.py")
 
 
 def test_qp_fixtures_are_the_exact_solutions_and_proxqp_was_truncated() -> None:

@@ -356,13 +356,9 @@ def test_cli_bad_input_is_one_line_and_status_2(argv, needle, capsys):
 
 def test_example_runs_briefly(tmp_path, capsys):
     """The example script, on its cheapest setting: one solver, the delay section only."""
-    import importlib.util
-    from pathlib import Path
+    import scripts
 
-    path = Path(__file__).parents[1] / "examples" / "robustness_study.py"
-    spec = importlib.util.spec_from_file_location("robustness_study", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = scripts.load("examples/robustness_study.py")
     argv = ["--quick", "--solver", "nullspace", "--sections", "delay", "--jobs", "1"]
     assert module.main([*argv, "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

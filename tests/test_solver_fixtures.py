@@ -10,18 +10,11 @@ targets, each (solver, phase) a new solver over the states in order, and must ag
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+import scripts
 
-FIXTURES = Path(__file__).resolve().parent / "fixtures"
-_spec = importlib.util.spec_from_file_location(
-    "record_solver_torques", FIXTURES / "record_solver_torques.py"
-)
-rec = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(rec)
+rec = scripts.load("tests/fixtures/record_solver_torques.py")
 
 RTOL = 1e-9
 

@@ -4,7 +4,6 @@ it is skipped, with the reason shown, when that venv is absent."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -12,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scripts
 
 from wbc.apps.bench import biped_scenario
 from wbc.sim import biped as B
@@ -20,11 +20,7 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "tsid_peer.py"
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("tsid_peer", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["tsid_peer"] = module  # benchmarks/tsid_talos.py imports it by name
-    spec.loader.exec_module(module)
-    return module
+    return scripts.load("benchmarks/tsid_peer.py", register=True)  # tsid_talos imports it
 
 
 peer = _load()

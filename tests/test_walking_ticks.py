@@ -10,20 +10,13 @@ their largest.
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+import scripts
 
 from wbc.tasks.walking import slip_gait
 
-FIXTURES = Path(__file__).resolve().parent / "fixtures"
-_spec = importlib.util.spec_from_file_location(
-    "record_walking_ticks", FIXTURES / "record_walking_ticks.py"
-)
-rec = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(rec)
+rec = scripts.load("tests/fixtures/record_walking_ticks.py")
 
 RTOL = 1e-9
 

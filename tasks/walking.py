@@ -630,15 +630,19 @@ class WalkingController:
         self._record(t, state, feet, time.perf_counter() - t0)
         return ControlOutput(tau, takeoff)  # positional: half the cost
 
-    def _solve(self, state, mode: Mode) -> np.ndarray:
-        """The torques of the phase's stack at `state` (its `Tick`: x in `.x`)."""
+    def _tick(self, mode: Mode, state) -> Tick:
+        """The phase's `Tick` (a new swing planned at a take-off)."""
         if self._mode is Mode.DOUBLE and mode is Mode.SINGLE:  # a take-off: new swing
             self._start_swing(state)
         self._mode = mode
         tick = self._ticks[mode]
         if tick.solver is not self.solver:  # the solver was replaced (e.g. wrapped)
             tick = self._ticks[mode] = Tick(self.solver, self.stacks[mode])
-        return tick(state)
+        return tick
+
+    def _solve(self, state, mode: Mode) -> np.ndarray:
+        """The torques of the phase's stack at `state`."""
+        return self._tick(mode, state)(state)
 
     def _solve_double(self, state) -> tuple[np.ndarray, float]:
         """(tau, the rear foot's normal force [N]) in double support.
@@ -650,9 +654,8 @@ class WalkingController:
         foot's ground force equals the front virtual spring's (the SLIP's own GRF:
         never pulling, zero at touchdown). Both in `wbc.tasks.walking_kernels`.
         """
-        self._solve(state, Mode.DOUBLE)
+        x = self._tick(Mode.DOUBLE, state).solve_x(state)  # its torques come from x
         tau = np.empty(state.nv)
-        x = self._ticks[Mode.DOUBLE].x
         rear = self._double_support(state.buf, x, self._ds_tab, self._ds_par, tau)
         return tau, rear
 

@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -24,3 +26,9 @@ def load(relative: str, register: bool = False) -> ModuleType:
         sys.modules[path.stem] = module
     spec.loader.exec_module(module)
     return module
+
+
+def arrays(path: Path) -> dict[str, np.ndarray]:
+    """Every array of the ``.npz`` file at `path` (a fixture), read into memory."""
+    with np.load(path) as f:
+        return {k: f[k] for k in f.files}

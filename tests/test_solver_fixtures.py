@@ -21,8 +21,7 @@ RTOL = 1e-9
 
 @pytest.fixture(scope="module")
 def recorded():
-    with np.load(rec.PATH) as f:
-        return {k: f[k] for k in f.files}
+    return scripts.arrays(rec.PATH)
 
 
 @pytest.fixture(scope="module")

@@ -33,20 +33,22 @@ def _oracle(c: WalkingController, state, x: np.ndarray, front, slip: bool):
 def _double_support_states(solver: str, n: int = 12):
     """(controller, [(state, x, front foot)]) of the double support of a closed-loop walk."""
     c = WalkingController(WalkingParams.for_solver(solver))
-    seen = []
-    solve = c._solve
+    seen, pending = [], []
+    tick_of = c._tick
 
-    def spy(state, mode):
-        tau = solve(state, mode)
-        if mode is Mode.DOUBLE:
-            seen.append((state, np.array(c._ticks[mode].x), c._feet[3][1].copy()))
-        return tau
+    def spy(mode, state):
+        tick = tick_of(mode, state)
+        if mode is Mode.DOUBLE:  # its x is read after the tick, the front foot now
+            pending.append((tick, c._feet[3][1].copy()))
+        return tick
 
-    c._solve = spy
+    c._tick = spy
     loop = ClosedLoop(c, HybridSimulator())
     loop.reset(initial_state(c))
     while len(seen) < 400 and loop.outcome is None:
         loop.tick()
+        seen += [(tick.state, np.array(tick.x), front) for tick, front in pending]
+        pending.clear()
     assert len(seen) >= 400, loop.outcome
     return c, seen[:: 400 // n]
 

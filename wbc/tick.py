@@ -67,6 +67,11 @@ class Tick:
 
     def __call__(self, state: State) -> np.ndarray:
         """The torques (na,) [N m] at `state` (a new array), as `solver.solve` gives them."""
+        return self.solve_x(state)[self._key[3]].copy()
+
+    def solve_x(self, state: State) -> np.ndarray:
+        """The decision vector x = [qdd; tau; lambda] at `state` (`x`: the solver's
+        array, overwritten by the next tick)."""
         if not isinstance(state, State):
             raise InvalidParameterError(f"state must be a wbc State, got {state!r}")
         lay = self.stack.layout(state)
@@ -85,4 +90,4 @@ class Tick:
             nv = state.nv
             self._key = (lay, torque, state.contact_set, slice(nv, nv + state.na))
         self.state, self.x = state, x
-        return x[self._key[3]].copy()
+        return x
